@@ -1,0 +1,66 @@
+"""``adrc-companion bench``: speed of the Proposed pipeline + plant (a benchmark, not a test)."""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+
+import numpy as np
+
+from sitl_mock.plant import QuadrotorPlant
+
+from .config import Config
+from .control.baselines import CONTROLLERS
+from .control.cascade import CascadeController
+from .experiments.tracking import initial_state
+from .trajectories import helix
+
+DT = 0.001
+BATCHES = (1, 100, 1000, 10000)
+
+
+def _steps_per_second(cfg: Config, batch: int | None, seconds: float) -> float:
+    """Closed-loop steps (controller + plant, 1 ms) per second of wall time."""
+    n = 1 if batch is None else batch
+    ctrl = CascadeController(CONTROLLERS["Proposed"](cfg), batch)
+    plant = QuadrotorPlant(cfg.vehicle, cfg.disturbance, batch)
+    plant.reset(initial_state(cfg))
+    ref, rate = helix(0.0, cfg.experiments.tracking.yaw)
+    ctrl.reset(plant.state, ref, rate)
+    refs = np.broadcast_to(ref, (n, 4)) if batch else ref
+    plant.step(ctrl.step(refs, plant.state, DT), 0.0, DT)  # compile before timing
+    steps, t0 = 0, time.perf_counter()
+    while True:
+        for _ in range(50):
+            plant.step(ctrl.step(refs, plant.state, DT), steps * DT, DT)
+            steps += 1
+        elapsed = time.perf_counter() - t0
+        if elapsed >= seconds:
+            return steps / elapsed
+
+
+def run_bench(cfg: Config, seconds: float = 1.0) -> dict:
+    single = _steps_per_second(cfg, None, seconds)
+    batch = {n: _steps_per_second(cfg, n, seconds) * n for n in BATCHES}
+    return {
+        "single_us_per_step": 1e6 / single,
+        "realtime_factor": single * DT,
+        "batch_vehicle_steps_per_s": batch,
+        "machine": {
+            "python": platform.python_version(),
+            "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(),
+        },
+    }
+
+
+def format_bench(result: dict) -> str:
+    lines = [
+        f"single vehicle: {result['single_us_per_step']:.1f} us per 1 ms step "
+        f"({result['realtime_factor']:.0f}x real time)",
+        "batch:",
+    ]
+    for n, v in result["batch_vehicle_steps_per_s"].items():
+        lines.append(f"  N = {n:>6}: {v:14,.0f} vehicle-steps/s")
+    return "\n".join(lines)

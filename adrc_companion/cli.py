@@ -1,0 +1,68 @@
+"""The ``adrc-companion`` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .config import ConfigError, load_config
+
+EPILOG = """examples:
+  adrc-companion reproduce --out runs/paper          # the paper's tables and figures
+  adrc-companion reproduce --out runs/quick --quick  # a shortened run (< 1 min)
+  adrc-companion bench --json > bench.json           # speed of the pipeline
+"""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="adrc-companion",
+        description="Improved ADRC (ISTD + VGFESO + STW-SMC) for quadrotors (Zhu et al. 2022).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser(
+        "reproduce",
+        help="run the paper's experiments (Tables 2 and 4, Figs. 4-9)",
+        epilog="example:\n  adrc-companion reproduce --out runs/paper --config configs/paper.yaml",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    r.add_argument("--out", type=Path, required=True, help="folder for results.json and PNGs")
+    r.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
+    r.add_argument("--quick", action="store_true", help="shortened run for tests (< 1 min)")
+    b = sub.add_parser(
+        "bench",
+        help="time the Proposed pipeline + plant, single and batched",
+        epilog="example:\n  adrc-companion bench --json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    b.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
+    b.add_argument("--json", action="store_true", help="write one JSON object to stdout")
+    b.add_argument("--seconds", type=float, default=1.0, help="time per measurement (s)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as exc:
+        print(f"adrc-companion: {exc}", file=sys.stderr)
+        return 2
+    if args.command == "reproduce":
+        from .experiments.reproduce import reproduce
+
+        reproduce(cfg, args.out, quick=args.quick)
+        return 0
+    from .bench import format_bench, run_bench
+
+    result = run_bench(cfg, args.seconds)
+    print(json.dumps(result, indent=2) if args.json else format_bench(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

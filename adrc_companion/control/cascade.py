@@ -1,0 +1,269 @@
+"""The whole pipeline as one controller object (Figure 2)::
+
+    reference -> TD -> position loop (ESO + law) -> decoupling (Eqs. 13-14)
+              -> TD on the attitude command -> attitude loop (ESO + law) -> torques
+
+One compiled kernel steps every vehicle of a batch through both loops; the
+blocks it calls (``td_update``, ``eso_update``, ``law_update``,
+``thrust_and_attitude``) are the same functions the block classes use. A
+controller (the paper's "Proposed", the ADRC baseline, ...) is a
+``CascadeSpec``: which TD, ESO and law each loop uses, with their
+parameters.
+
+Units: position m, angles rad, thrust N, torques N m, time s. Frames: the
+paper's z-up world and FLU body (see ``sitl_mock.plant`` for the state
+layout the controller reads).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numba import njit
+
+from .decoupling import thrust_and_attitude
+from .differentiators import N_TD_PARAMS, td_update
+from .feedback import N_LAW_PARAMS, law_update
+from .nonlinear import sat
+from .observers import ESO_VARIABLE_GAIN, N_ESO_PARAMS, eso_update
+
+# Controller state per vehicle: TDs hold (x1, x2), ESOs (z1, z2, z3, L), laws an integrator.
+POS_TD, POS_ESO, POS_ETA = 0, 6, 18
+ATT_TD, ATT_ESO, ATT_ETA = 21, 27, 39
+U_PREV = 42
+STATE_SIZE = 46
+
+(N_MASS, N_G, N_JX, N_JY, N_JZ, N_TMIN, N_TMAX, N_TQX, N_TQY, N_TQZ) = range(10)
+N_TILT, N_VZMIN, N_COMP_G, N_VEL_MEAS = 10, 11, 12, 13
+N_NOMINAL = 14
+
+#: Names of the ``internals`` columns, written every step (units as their blocks').
+INTERNALS = (
+    *(f"{q}_ref_{a}" for q in ("pos", "vel", "acc") for a in "xyz"),
+    *(f"eso_{q}_{a}" for q in ("pos", "vel", "dist", "gain") for a in "xyz"),
+    *(f"sigma_{a}" for a in "xyz"),
+    *(f"v_{a}" for a in "xyz"),
+    *(f"cmd_{a}" for a in ("phi", "theta", "psi")),
+    *(f"{q}_ref_{a}" for q in ("att", "rate", "angacc") for a in ("phi", "theta", "psi")),
+    *(f"eso_{q}_{a}" for q in ("att", "rate", "dist", "gain") for a in ("phi", "theta", "psi")),
+    *(f"sigma_{a}" for a in ("phi", "theta", "psi")),
+    "sat_tilt",
+    "sat_thrust",
+    "sat_torque",
+)
+COLUMN = {name: i for i, name in enumerate(INTERNALS)}
+N_INTERNALS = len(INTERNALS)
+
+
+@dataclasses.dataclass(frozen=True)
+class CascadeSpec:
+    """Which blocks a cascade uses and their parameters (all arrays float64).
+
+    ``kinds``: (TD, ESO, law) codes for the position and attitude loops;
+    ``td`` (2, N_TD_PARAMS), ``eso`` (2, N_ESO_PARAMS), ``law`` (2, 3,
+    N_LAW_PARAMS) per loop (and per axis for the law); ``nominal`` the
+    controller's model and limits (``nominal_vector``).
+    """
+
+    name: str
+    kinds: np.ndarray
+    td: np.ndarray
+    eso: np.ndarray
+    law: np.ndarray
+    nominal: np.ndarray
+    td_from_reference: bool = True
+
+
+def nominal_vector(
+    mass: float,
+    gravity: float,
+    inertia: tuple[float, float, float],
+    thrust_range: tuple[float, float],
+    torque_max: tuple[float, float, float],
+    tilt_max: float,
+    vz_min: float,
+    compensate_gravity: bool,
+    measured_velocity: bool,
+) -> np.ndarray:
+    """Pack the controller's nominal model and limits for the kernel."""
+    v = np.zeros(N_NOMINAL)
+    v[N_MASS], v[N_G] = mass, gravity
+    v[N_JX : N_JZ + 1] = inertia
+    v[N_TMIN], v[N_TMAX] = thrust_range
+    v[N_TQX : N_TQZ + 1] = torque_max
+    v[N_TILT], v[N_VZMIN] = tilt_max, vz_min
+    v[N_COMP_G], v[N_VEL_MEAS] = compensate_gravity, measured_velocity
+    return v
+
+
+def block_params(values: np.ndarray, size: int) -> np.ndarray:
+    """A parameter vector padded with zeros to the kernel's fixed size."""
+    out = np.zeros(size)
+    out[: len(values)] = values
+    return out
+
+
+@njit(cache=True)
+def cascade_batch(kinds, tdp, esop, lawp, nom, cstate, ref, meas, dt, wrench, internals):
+    """Step every vehicle's cascade by ``dt``: ``ref`` (N, 4) = (x, y, z, psi) desired,
+    ``meas`` (N, 12) the plant state; writes ``wrench`` (N, 4) and ``internals`` (N, K)."""
+    mass, g = nom[N_MASS], nom[N_G]
+    g_comp = g if nom[N_COMP_G] != 0.0 else 0.0
+    use_meas_vel = nom[N_VEL_MEAS] != 0.0
+    for i in range(meas.shape[0]):
+        s, m, out = cstate[i], meas[i], internals[i]
+        phi, theta, psi = m[6], m[7], m[8]
+        u_prev = s[U_PREV]
+        sf, cf = math.sin(phi), math.cos(phi)
+        st, ct = math.sin(theta), math.cos(theta)
+        sp, cp = math.sin(psi), math.cos(psi)
+        # The position ESO's known input: what the last thrust does at the measured attitude.
+        a_cmd = u_prev / mass
+        bu0 = (cf * st * cp + sf * sp) * a_cmd
+        bu1 = (cf * st * sp - sf * cp) * a_cmd
+        bu2 = cf * ct * a_cmd - g_comp
+        for j in range(3):
+            bu = bu0 if j == 0 else (bu1 if j == 1 else bu2)
+            acc_ref = td_update(kinds[0], tdp[0], s, POS_TD + 2 * j, ref[i, j], dt)
+            eso_update(kinds[1], esop[0], s, POS_ESO + 4 * j, m[j], bu, dt)
+            o = POS_ESO + 4 * j
+            e = s[POS_TD + 2 * j] - m[j]
+            de = s[POS_TD + 2 * j + 1] - (m[3 + j] if use_meas_vel else s[o + 1])
+            acc, sigma = law_update(
+                kinds[2], lawp[0, j], s, POS_ETA + j, e, de, acc_ref, s[o + 2], dt
+            )
+            out[24 + j] = acc
+            out[j], out[3 + j], out[6 + j] = s[POS_TD + 2 * j], s[POS_TD + 2 * j + 1], acc_ref
+            out[9 + j], out[12 + j], out[15 + j], out[18 + j] = s[o], s[o + 1], s[o + 2], s[o + 3]
+            out[21 + j] = sigma
+        out[26] += g_comp
+        u_t, phi_d, theta_d, tilt_limited = thrust_and_attitude(
+            out[24], out[25], out[26], psi, mass, nom[N_VZMIN], nom[N_TILT]
+        )
+        u_sat = sat(u_t, nom[N_TMIN], nom[N_TMAX])
+        out[27], out[28], out[29] = phi_d, theta_d, ref[i, 3]
+        torque_limited = False
+        wrench[i, 0] = u_sat
+        s[U_PREV] = u_sat
+        for j in range(3):
+            cmd = phi_d if j == 0 else (theta_d if j == 1 else ref[i, 3])
+            inertia = nom[N_JX + j]
+            acc_ref = td_update(kinds[3], tdp[1], s, ATT_TD + 2 * j, cmd, dt)
+            o = ATT_ESO + 4 * j
+            eso_update(kinds[4], esop[1], s, o, m[6 + j], s[U_PREV + 1 + j] / inertia, dt)
+            e = s[ATT_TD + 2 * j] - m[6 + j]
+            de = s[ATT_TD + 2 * j + 1] - (m[9 + j] if use_meas_vel else s[o + 1])
+            alpha, sigma = law_update(
+                kinds[5], lawp[1, j], s, ATT_ETA + j, e, de, acc_ref, s[o + 2], dt
+            )
+            limit = nom[N_TQX + j]
+            tau = sat(inertia * alpha, -limit, limit)
+            torque_limited = torque_limited or tau != inertia * alpha
+            wrench[i, 1 + j] = tau
+            s[U_PREV + 1 + j] = tau
+            out[30 + j], out[33 + j], out[36 + j] = (
+                s[ATT_TD + 2 * j],
+                s[ATT_TD + 2 * j + 1],
+                acc_ref,
+            )
+            out[39 + j], out[42 + j], out[45 + j], out[48 + j] = (
+                s[o],
+                s[o + 1],
+                s[o + 2],
+                s[o + 3],
+            )
+            out[51 + j] = sigma
+        out[54] = tilt_limited
+        out[55] = u_sat != u_t
+        out[56] = torque_limited
+
+
+class CascadeController:
+    """The cascade for one vehicle (``batch=None``) or N vehicles, stepped on data timestamps.
+
+    ``step(reference, state, dt)`` takes the desired ``(x, y, z, psi)`` (4,)
+    or (N, 4) and the measured state (12,) or (N, 12) and returns the wrench
+    ``[u_T, tau_phi, tau_theta, tau_psi]``. Everything a log needs is in
+    ``internals`` (columns ``INTERNALS``) after each step.
+    """
+
+    def __init__(self, spec: CascadeSpec, batch: int | None = None) -> None:
+        for name, arr, shape in (
+            ("td", spec.td, (2, N_TD_PARAMS)),
+            ("eso", spec.eso, (2, N_ESO_PARAMS)),
+            ("law", spec.law, (2, 3, N_LAW_PARAMS)),
+        ):
+            if arr.shape != shape:
+                raise ValueError(f"CascadeSpec.{name} must have shape {shape}, got {arr.shape}")
+        self.spec = spec
+        self.batch = batch
+        n = 1 if batch is None else batch
+        self._state = np.zeros((n, STATE_SIZE))
+        self._ref = np.zeros((n, 4))
+        self._meas = np.zeros((n, 12))
+        self._wrench = np.zeros((n, 4))
+        self._internals = np.zeros((n, N_INTERNALS))
+
+    def reset(
+        self,
+        state: np.ndarray,
+        reference: np.ndarray,
+        reference_rate: np.ndarray | None = None,
+    ) -> None:
+        """Start the TDs on the reference (or at zero, ``td_from_reference=False``), the
+        ESOs on the measured state with a zero disturbance estimate, thrust at hover."""
+        st = np.broadcast_to(np.asarray(state, dtype=float), self._meas.shape)
+        ref = np.broadcast_to(np.asarray(reference, dtype=float), self._ref.shape)
+        rate = np.zeros_like(ref) if reference_rate is None else reference_rate
+        rate = np.broadcast_to(np.asarray(rate, dtype=float), self._ref.shape)
+        s = self._state
+        s[:] = 0.0
+        if self.spec.td_from_reference:
+            s[:, POS_TD : POS_TD + 6 : 2] = ref[:, :3]
+            s[:, POS_TD + 1 : POS_TD + 6 : 2] = rate[:, :3]
+            s[:, ATT_TD : ATT_TD + 6 : 2] = st[:, 6:9]
+            s[:, ATT_TD + 4] = ref[:, 3]
+            s[:, ATT_TD + 5] = rate[:, 3]
+        s[:, POS_ESO : POS_ESO + 12 : 4] = st[:, 0:3]
+        s[:, POS_ESO + 1 : POS_ESO + 12 : 4] = st[:, 3:6]
+        s[:, ATT_ESO : ATT_ESO + 12 : 4] = st[:, 6:9]
+        s[:, ATT_ESO + 1 : ATT_ESO + 12 : 4] = st[:, 9:12]
+        for loop, base in enumerate((POS_ESO, ATT_ESO)):
+            if self.spec.kinds[3 * loop + 1] == ESO_VARIABLE_GAIN:
+                s[:, base + 3 : base + 12 : 4] = max(self.spec.eso[loop, 3], self.spec.eso[loop, 4])
+        s[:, U_PREV] = self.spec.nominal[N_MASS] * self.spec.nominal[N_G]
+        self._internals[:] = 0.0
+
+    def step(self, reference: np.ndarray, state: np.ndarray, dt: float) -> np.ndarray:
+        """One control step of ``dt`` seconds (> 0); returns the wrench (a view, copy to keep)."""
+        if not dt > 0.0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        self._ref[:] = reference
+        self._meas[:] = state
+        sp = self.spec
+        cascade_batch(
+            sp.kinds,
+            sp.td,
+            sp.eso,
+            sp.law,
+            sp.nominal,
+            self._state,
+            self._ref,
+            self._meas,
+            dt,
+            self._wrench,
+            self._internals,
+        )
+        return self._wrench[0] if self.batch is None else self._wrench
+
+    @property
+    def internals(self) -> np.ndarray:
+        """Per-step internals, (K,) or (N, K); column names in ``INTERNALS``."""
+        return self._internals[0] if self.batch is None else self._internals
+
+    @property
+    def state(self) -> np.ndarray:
+        """The controller's state, (STATE_SIZE,) or (N, STATE_SIZE)."""
+        return self._state[0] if self.batch is None else self._state

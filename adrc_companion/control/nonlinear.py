@@ -1,0 +1,42 @@
+"""The shared nonlinearities of the paper, as compiled scalar functions.
+
+Every block of ``adrc_companion.control`` builds on these, inside compiled
+loops over a batch of channels, so one implementation serves one vehicle and
+N vehicles.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def sign(x: float) -> float:
+    """sign(x) with sign(0) = 0 (Section 3.1)."""
+    return (x > 0.0) - (x < 0.0)
+
+
+@njit(cache=True, inline="always")
+def sig(x: float, a: float) -> float:
+    """``sig^a(x) = sign(x) |x|^a``, written ``⌊x⌉^a`` in Eqs. 29, 50 and 63-64."""
+    if x == 0.0:
+        return 0.0
+    return math.copysign(math.pow(abs(x), a), x)
+
+
+@njit(cache=True, inline="always")
+def isig(x: float) -> float:
+    """Improved sigmoid ``2 / (1 + exp(-x)) - 1`` of Eq. 18, as ``tanh(x / 2)``.
+
+    The two are equal; the tanh form cannot overflow for large ``|x|``.
+    Near zero ``isig(x) ≈ x / 2`` (Eq. 21 drops the factor 1/2).
+    """
+    return math.tanh(0.5 * x)
+
+
+@njit(cache=True, inline="always")
+def sat(x: float, lo: float, hi: float) -> float:
+    """Clamp ``x`` to ``[lo, hi]``."""
+    return min(max(x, lo), hi)

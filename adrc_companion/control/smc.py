@@ -1,0 +1,86 @@
+"""Super-twisting sliding-mode control, Eqs. 48-51, with the law derived from sigma-dot.
+
+For a channel ``x'' = a + d`` (``a`` the commanded acceleration, ``d`` the
+lumped disturbance), error ``e = x_d - x`` and surface ``sigma = c e + e'``
+(Eq. 48)::
+
+    sigma' = c e' + x_d'' - a - d
+
+Choosing ``a = c e' + x_d'' - d_hat - S`` with the super-twisting term
+``S = -k sig^(1/2)(sigma) + eta``, ``eta' = -w sign(sigma)`` (Eqs. 50-51)
+gives ``sigma' = -k sig^(1/2)(sigma) + eta - (d - d_hat)``: the standard
+super-twisting form, which reaches ``sigma = 0`` in finite time for a
+Lipschitz estimation error. Eq. 49 as printed omits the feed-forward
+``c e' + x_d''`` and adds ``d_hat`` with the opposite sign (PAPER_NOTES 5).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._channels import as_channels, shaped
+from .nonlinear import sig, sign
+
+
+@njit(cache=True)
+def super_twisting_update(
+    p: np.ndarray,
+    eta: np.ndarray,
+    j: int,
+    e: float,
+    de: float,
+    acc_ref: float,
+    d_hat: float,
+    dt: float,
+) -> tuple[float, float]:
+    """Commanded acceleration and sigma; ``p = [c, k, w, f]``, integrator state ``eta[j]``.
+
+    ``f`` weighs the reference-acceleration feed-forward (1 as derived).
+    """
+    c, k, w = p[0], p[1], p[2]
+    sigma = c * e + de
+    s = -k * sig(sigma, 0.5) + eta[j]
+    eta[j] -= dt * w * sign(sigma)
+    return c * de + p[3] * acc_ref - d_hat - s, sigma
+
+
+@njit(cache=True)
+def _stw_batch(p, eta, e, de, acc_ref, d_hat, dt, acc, sigma):
+    for j in range(e.shape[0]):
+        acc[j], sigma[j] = super_twisting_update(p, eta, j, e[j], de[j], acc_ref[j], d_hat[j], dt)
+
+
+class SuperTwistingSMC:
+    """STW-SMC over channels of shape ``shape``; Table 3: c = 2, k = 2 (position) or 6
+    (attitude), w = 5.5625."""
+
+    def __init__(
+        self, c: float = 2.0, k: float = 2.0, w: float = 5.5625, shape: tuple[int, ...] = ()
+    ) -> None:
+        self.params = np.array([c, k, w, 1.0], dtype=float)
+        self.shape = tuple(shape)
+        n = int(np.prod(self.shape, dtype=int))
+        self._eta = np.zeros(n)
+        self._sigma = np.zeros(n)
+        self._acc = np.zeros(n)
+
+    def reset(self) -> None:
+        self._eta[:] = 0.0
+        self._sigma[:] = 0.0
+
+    def step(self, e, de, acc_ref, d_hat, dt: float) -> float | np.ndarray:
+        """Commanded acceleration for errors ``e``, ``de``, reference acceleration and ``d_hat``."""
+        args = [as_channels(a, self.shape) for a in (e, de, acc_ref, d_hat)]
+        _stw_batch(self.params, self._eta, *args, dt, self._acc, self._sigma)
+        return shaped(self._acc.copy(), self.shape)
+
+    @property
+    def sigma(self) -> float | np.ndarray:
+        """The sliding variable of the last step."""
+        return shaped(self._sigma.copy(), self.shape)
+
+    @property
+    def eta(self) -> float | np.ndarray:
+        """The super-twisting integrator."""
+        return shaped(self._eta.copy(), self.shape)

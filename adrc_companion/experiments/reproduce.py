@@ -1,0 +1,121 @@
+"""``adrc-companion reproduce``: the paper's three experiments, tables beside the paper's."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from ..config import Config
+from . import paper_values
+from .eso import COLUMNS, ESO_NAMES, run_eso_comparison
+from .plots import eso_figures, td_figures, tracking_figures
+from .td import run_td_comparison
+from .tracking import AXES, simulate_tracking
+
+TABLE4_CONTROLLERS = ("Proposed", "ADRC")
+QUICK_SECONDS = 5.0
+
+
+def settings(cfg: Config, quick: bool) -> dict:
+    """Every open choice and its value (PAPER_NOTES), as recorded in results.json."""
+    return {
+        "config": cfg.source,
+        "quick": quick,
+        "istd_attractor": cfg.differentiators.istd.attractor,
+        "vgfeso": dataclasses.asdict(cfg.observers.vgfeso),
+        "eso_experiment": dataclasses.asdict(cfg.experiments.eso),
+        "td_experiment": dataclasses.asdict(cfg.experiments.td),
+        "tracking": dataclasses.asdict(cfg.experiments.tracking),
+        "cascade_options": dataclasses.asdict(cfg.controllers.options),
+        "limits": dataclasses.asdict(cfg.controllers.limits),
+        "disturbance_units": {
+            "position": cfg.disturbance.position_units,
+            "attitude": cfg.disturbance.attitude_units,
+        },
+        "vehicle": dataclasses.asdict(cfg.vehicle),
+        "nominal": dataclasses.asdict(cfg.nominal),
+        "seed": cfg.experiments.seed,
+    }
+
+
+def compute(cfg: Config, quick: bool, progress: Callable[[str], None]) -> tuple[dict, dict]:
+    """Run everything; returns (results, runs) where runs holds the arrays for the plots."""
+    progress("Section 4.2: tracking differentiators")
+    td = run_td_comparison(cfg)
+    progress("Section 4.3: extended state observers (Table 2)")
+    eso = run_eso_comparison(cfg, duration=QUICK_SECONDS * 2 if quick else None)
+    tracks = {}
+    for name in TABLE4_CONTROLLERS:
+        progress(f"Section 4.4: helix tracking with {name} (Table 4)")
+        tracks[name] = simulate_tracking(cfg, name, duration=QUICK_SECONDS if quick else None)
+    results = {
+        "table2": eso.settling,
+        "table4": {name: run.iae for name, run in tracks.items()},
+        "td": td.measures,
+        "paper": {
+            "table2": {
+                k: dict(zip(COLUMNS, v, strict=True)) for k, v in paper_values.TABLE2.items()
+            },
+            "table4": {
+                k: dict(zip((*AXES, "sum"), v, strict=True)) for k, v in paper_values.TABLE4.items()
+            },
+        },
+        "settings": settings(cfg, quick),
+    }
+    return results, {"td": td, "eso": eso, "tracking": tracks}
+
+
+def _ratio(ours: float, theirs: float) -> str:
+    return f"{ours / theirs:6.2f}" if theirs else "   n/a"
+
+
+def format_tables(results: dict) -> str:
+    lines = ["Table 2: settling time of the estimates (s): ours / paper (ratio)"]
+    lines.append(f"{'':8s}" + "".join(f"{c:>22s}" for c in COLUMNS))
+    for name in ESO_NAMES:
+        ours, paper = results["table2"][name], results["paper"]["table2"][name]
+        cells = [f"{ours[c]:7.3f}/{paper[c]:6.3f}({_ratio(ours[c], paper[c])})" for c in COLUMNS]
+        lines.append(f"{name:8s}" + "".join(f"{x:>22s}" for x in cells))
+    fastest = sum(
+        min(ESO_NAMES, key=lambda n: results["table2"][n][c]) == "VGFESO" for c in COLUMNS
+    )
+    lines.append(f"VGFESO fastest in {fastest} of {len(COLUMNS)} columns (paper: 9 of 9)")
+    lines.append("")
+    lines.append("Table 4: IAE: ours / paper (ratio)")
+    cols = (*AXES, "sum")
+    lines.append(f"{'':9s}" + "".join(f"{c:>24s}" for c in cols))
+    for name, ours in results["table4"].items():
+        paper = results["paper"]["table4"].get(name, {})
+        cells = [
+            f"{ours[c]:8.4f}/{paper[c]:6.4f}({_ratio(ours[c], paper[c])})"
+            if paper
+            else f"{ours[c]:8.4f}"
+            for c in cols
+        ]
+        lines.append(f"{name:9s}" + "".join(f"{x:>24s}" for x in cells))
+    return "\n".join(lines)
+
+
+def reproduce(cfg: Config, out: Path, quick: bool = False) -> dict:
+    """Run, write ``results.json`` and the PNG figures into ``out``, print the tables."""
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+
+    def progress(msg: str) -> None:
+        print(f"[{time.monotonic() - start:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    results, runs = compute(cfg, quick, progress)
+    (out / "results.json").write_text(json.dumps(results, indent=2), encoding="utf-8")
+    progress("plotting")
+    figures = [
+        *td_figures(runs["td"], out),
+        *eso_figures(runs["eso"], out),
+        *tracking_figures(runs["tracking"], out),
+    ]
+    print(format_tables(results))
+    print(f"\nwrote {out / 'results.json'} and {len(figures)} figures in {out}")
+    return results

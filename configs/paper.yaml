@@ -1,0 +1,1 @@
+../adrc_companion/configs/paper.yaml

@@ -1,0 +1,75 @@
+"""``adrc-companion reproduce --quick`` end to end, as a separate process."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from adrc_companion.experiments.eso import COLUMNS, ESO_NAMES
+from adrc_companion.experiments.paper_values import TABLE4
+from adrc_companion.experiments.tracking import AXES
+
+FIGURES = (
+    "fig4_istd_R.png",
+    "fig5_td_compare.png",
+    "fig6_eso_attitude.png",
+    "fig7_eso_rate_dist.png",
+    "fig8_tracking.png",
+    "fig9a_inputs.png",
+    "fig9b_path3d.png",
+    "attitude_command_spectrum.png",
+)
+
+
+def run_cli(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "adrc_companion.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+@pytest.mark.slow
+def test_reproduce_quick_writes_results_tables_and_figures(tmp_path: Path) -> None:
+    out = tmp_path / "paper"
+    proc = run_cli("reproduce", "--out", str(out), "--quick")
+    assert proc.returncode == 0, proc.stderr
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["table2"]) == set(ESO_NAMES)
+    for name in ESO_NAMES:
+        assert set(results["table2"][name]) == set(COLUMNS)
+        assert all(0.0 <= v <= 10.0 for v in results["table2"][name].values())
+    for name in ("Proposed", "ADRC"):
+        iae = results["table4"][name]
+        assert set(iae) == {*AXES, "sum"}
+        assert iae["sum"] == pytest.approx(sum(iae[a] for a in AXES))
+        assert all(v >= 0.0 for v in iae.values())
+    assert results["paper"]["table4"]["Proposed"]["sum"] == TABLE4["Proposed"][-1]
+    assert results["settings"]["quick"] is True
+    assert "tracking" in results["settings"]
+    assert "Table 2" in proc.stdout and "Table 4" in proc.stdout
+    assert "Section 4.4" in proc.stderr
+    for name in FIGURES:
+        assert (out / name).stat().st_size > 10_000, name
+
+
+def test_help_shows_examples() -> None:
+    for args in ((), ("reproduce",), ("bench",)):
+        proc = run_cli(*args, "--help", timeout=60)
+        assert proc.returncode == 0
+        assert "example" in proc.stdout
+
+
+def test_bad_config_is_a_clear_error_not_a_traceback(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("nominal:\n  mass: -1\n")
+    proc = run_cli("reproduce", "--out", str(tmp_path / "x"), "--config", str(bad), timeout=60)
+    assert proc.returncode == 2
+    assert "nominal.mass" in proc.stderr and "out of range" in proc.stderr
+    assert "Traceback" not in proc.stderr
