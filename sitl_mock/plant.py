@@ -29,8 +29,8 @@ from .config import DisturbanceConfig, VehicleConfig
 from .disturbances import SinusoidalDisturbance, evaluate
 
 STATE_SIZE = 12
-(P_MASS, P_G, P_JX, P_JY, P_JZ, P_JR, P_KX, P_KY, P_KZ, P_ARM, P_KAPPA, P_CN, P_FMAX, P_TAU) = range(
-    14
+(P_MASS, P_G, P_JX, P_JY, P_JZ, P_JR, P_KX, P_KY, P_KZ, P_ARM, P_KAPPA, P_CN, P_FMAX, P_TAU) = (
+    range(14)
 )
 P_POS_FORCE, P_ATT_TORQUE = 14, 15
 N_PARAMS = 16
@@ -76,7 +76,10 @@ def _derivative(s, f, f_cmd, d, p, out):
     t_theta = arm * (f[2] - f[0])
     t_psi = p[P_CN] / kappa * (f[0] - f[1] + f[2] - f[3])
     omega_r = (
-        np.sqrt(f[0] / kappa) - np.sqrt(f[1] / kappa) + np.sqrt(f[2] / kappa) - np.sqrt(f[3] / kappa)
+        np.sqrt(f[0] / kappa)
+        - np.sqrt(f[1] / kappa)
+        + np.sqrt(f[2] / kappa)
+        - np.sqrt(f[3] / kappa)
     )
     sf, cf = np.sin(s[6]), np.cos(s[6])
     st, ct = np.sin(s[7]), np.cos(s[7])
