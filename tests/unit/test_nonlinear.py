@@ -1,0 +1,86 @@
+"""The shared nonlinearities of Section 3.1 / Eq. 18: sign, sig^a, isig, sat."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from adrc_companion.control.nonlinear import isig, sat, sig, sign
+
+XS = np.concatenate([-np.logspace(-8, 2, 41), [0.0], np.logspace(-8, 2, 41)])
+
+
+def test_sign_of_zero_is_zero():
+    assert sign(0.0) == 0
+    assert sign(-0.0) == 0
+
+
+@pytest.mark.parametrize("x", [1e-300, 1e-12, 0.5, 3.0, 1e12, math.inf])
+def test_sign_is_plus_minus_one_away_from_zero(x):
+    assert sign(x) == 1
+    assert sign(-x) == -1
+
+
+@pytest.mark.parametrize("a", [0.2, 0.5, 0.6, 0.9, 1.0, 1.2, 2.0])
+def test_sig_is_odd_with_magnitude_abs_x_to_the_a(a):
+    """sig^a(x) = sign(x) |x|^a: odd, |sig^a(x)| = |x|^a (rtol 1e-14), sign preserved."""
+    for x in XS:
+        value = sig(float(x), a)
+        assert sig(float(-x), a) == -value
+        assert abs(value) == pytest.approx(abs(x) ** a, rel=1e-14, abs=0.0)
+        assert np.sign(value) == np.sign(x)
+
+
+def test_sig_at_zero_is_zero_for_any_exponent():
+    for a in (0.0, 0.2, 0.5, 1.0, 2.0):
+        assert sig(0.0, a) == 0.0
+
+
+def test_sig_with_exponent_one_is_identity_and_zero_exponent_is_sign():
+    for x in XS:
+        assert sig(float(x), 1.0) == pytest.approx(x, rel=1e-15, abs=0.0)
+        assert sig(float(x), 0.0) == sign(float(x))
+
+
+def test_isig_equals_eq18_form():
+    """isig(x) = 2 / (1 + exp(-x)) - 1 to 1e-15 absolute on |x| <= 30."""
+    for x in np.linspace(-30.0, 30.0, 601):
+        reference = 2.0 / (1.0 + math.exp(-x)) - 1.0
+        assert isig(float(x)) == pytest.approx(reference, abs=1e-15, rel=0.0)
+
+
+def test_isig_is_odd_bounded_and_increasing():
+    xs = np.linspace(-50.0, 50.0, 2001)
+    values = np.array([isig(float(x)) for x in xs])
+    np.testing.assert_array_equal([isig(float(-x)) for x in xs], -values)
+    assert np.all(np.abs(values) <= 1.0)
+    assert np.all(np.diff(values) >= 0.0)
+    assert np.all(np.diff(values[900:1101]) > 0.0)  # strictly increasing near 0
+    assert isig(0.0) == 0.0
+
+
+def test_isig_saturates_without_overflow_for_huge_arguments():
+    assert isig(1e6) == 1.0
+    assert isig(-1e6) == -1.0
+    assert isig(math.inf) == 1.0
+
+
+def test_isig_near_zero_is_half_x():
+    """isig(x) = x/2 - x^3/24 + ...: |isig(x) - x/2| <= |x|^3/24 for |x| <= 0.1."""
+    for x in np.linspace(-0.1, 0.1, 41):
+        assert abs(isig(float(x)) - 0.5 * x) <= abs(x) ** 3 / 24.0 + 1e-17
+
+
+@pytest.mark.parametrize(
+    ("x", "expected"),
+    [(-5.0, -1.0), (-1.0, -1.0), (-0.3, -0.3), (0.0, 0.0), (0.7, 0.7), (2.0, 2.0), (9.0, 2.0)],
+)
+def test_sat_clamps_to_interval(x, expected):
+    assert sat(x, -1.0, 2.0) == expected
+
+
+def test_sat_with_infinite_bounds_is_identity():
+    for x in XS:
+        assert sat(float(x), -math.inf, math.inf) == x
