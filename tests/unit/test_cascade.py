@@ -1,0 +1,125 @@
+"""The whole cascade (Figure 2) against the simulated quadrotor.
+
+Hover scenario: vehicle at rest at (0, 0, 1) m, reference (0, 0, 1) m with psi_d = 0,
+dt = 1 ms, configs/paper.yaml. Measured for ADRC, disturbance disabled:
+started on the point, the position never moves (max deviation 0.0, asserted <= 1e-9);
+started with velocity (0.2, -0.2, 0.1) m/s, max deviation 0.049 m over 5 s (asserted
+<= 0.1 m) and 5.7e-3 m after 3 s (asserted <= 1.5e-2 m). Nothing here asserts the
+Proposed controller's tracking quality (it is being tuned).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from adrc_companion.config import load_config
+from adrc_companion.control.baselines import CONTROLLERS
+from adrc_companion.control.cascade import COLUMN, INTERNALS, N_INTERNALS, CascadeController
+from sitl_mock.plant import QuadrotorPlant
+
+DT = 1e-3
+CFG = load_config()
+REF = np.array([0.0, 0.0, 1.0, 0.0])
+START = np.zeros(12)
+START[2] = 1.0
+
+
+def fly(name, steps, batch=None, disturbance=CFG.disturbance, start=START, ref=REF):
+    """Closed loop for ``steps``; returns the wrenches (steps, [N,] 4), states and controller."""
+    ctrl = CascadeController(CONTROLLERS[name](CFG), batch=batch)
+    plant = QuadrotorPlant(CFG.vehicle, disturbance, batch=batch)
+    plant.reset(start)
+    ctrl.reset(plant.state, ref)
+    shape = (4,) if batch is None else (batch, 4)
+    wrenches = np.empty((steps, *shape))
+    states = np.empty((steps, *plant.state.shape))
+    for k in range(steps):
+        wrenches[k] = ctrl.step(ref, plant.state, DT)
+        states[k] = plant.step(wrenches[k], k * DT, DT)
+    return wrenches, states, ctrl
+
+
+@pytest.mark.parametrize("name", ["Proposed", "ADRC"])
+def test_batch_of_64_identical_vehicles_equals_one_vehicle(name):
+    """200 steps of hover under the Eqs. 65-66 disturbances: every vehicle of a batch of 64
+    gets exactly (bit for bit) the wrench of the single-vehicle controller."""
+    single, single_states, one = fly(name, 200)
+    batch, batch_states, many = fly(name, 200, batch=64)
+    assert np.abs(single[:, 1:]).max() > 0.0  # the disturbance makes the loop work
+    for i in range(64):
+        np.testing.assert_array_equal(batch[:, i], single)
+        np.testing.assert_array_equal(batch_states[:, i], single_states)
+    np.testing.assert_array_equal(many.internals, np.broadcast_to(one.internals, (64, N_INTERNALS)))
+    np.testing.assert_array_equal(many.state[5], one.state)
+
+
+@pytest.mark.parametrize("name", ["Proposed", "ADRC"])
+def test_internals_have_one_column_per_name(name):
+    assert N_INTERNALS == len(INTERNALS) == len(set(INTERNALS))
+    _, _, one = fly(name, 3)
+    assert one.internals.shape == (len(INTERNALS),)
+    _, _, many = fly(name, 3, batch=5)
+    assert many.internals.shape == (5, len(INTERNALS))
+
+
+@pytest.mark.parametrize("name", ["Proposed", "ADRC"])
+def test_internals_on_an_undisturbed_hover(name):
+    """On the point, no disturbance: references are the hover point, V = (0, 0, g), level
+    attitude command, no saturation, the VGFESO gain at L0 = 50 (LESO: 0)."""
+    nodist = dataclasses.replace(CFG.disturbance, enabled=False)
+    wrenches, _, ctrl = fly(name, 50, disturbance=nodist)
+    col = ctrl.internals
+    np.testing.assert_array_equal(col[[COLUMN[f"pos_ref_{a}"] for a in "xyz"]], REF[:3])
+    np.testing.assert_array_equal(
+        col[[COLUMN[f"v_{a}"] for a in "xyz"]], [0.0, 0.0, CFG.nominal.gravity]
+    )
+    np.testing.assert_array_equal(
+        col[[COLUMN[c] for c in ("cmd_phi", "cmd_theta", "cmd_psi")]], 0.0
+    )
+    np.testing.assert_array_equal(
+        col[[COLUMN[c] for c in ("sat_tilt", "sat_thrust", "sat_torque")]], 0.0
+    )
+    gain = 50.0 if name == "Proposed" else 0.0
+    np.testing.assert_array_equal(col[[COLUMN[f"eso_gain_{a}"] for a in "xyz"]], gain)
+    np.testing.assert_array_equal(
+        wrenches, np.broadcast_to([CFG.vehicle.mass * CFG.vehicle.gravity, 0, 0, 0], wrenches.shape)
+    )
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-3, float("nan")])
+def test_step_rejects_non_positive_dt(dt):
+    ctrl = CascadeController(CONTROLLERS["ADRC"](CFG))
+    ctrl.reset(START, REF)
+    with pytest.raises(ValueError, match="dt"):
+        ctrl.step(REF, START, dt)
+
+
+def test_spec_with_wrong_parameter_shape_is_rejected():
+    spec = CONTROLLERS["ADRC"](CFG)
+    with pytest.raises(ValueError, match="td"):
+        CascadeController(dataclasses.replace(spec, td=np.zeros((2, 5))))
+
+
+def test_adrc_holds_hover_exactly_on_the_point():
+    """ADRC, disturbance disabled, started at rest on (0, 0, 1): |p - p_d| <= 1e-9 for 5 s."""
+    nodist = dataclasses.replace(CFG.disturbance, enabled=False)
+    _, states, _ = fly("ADRC", 5000, disturbance=nodist)
+    assert np.abs(states[:, :3] - REF[:3]).max() <= 1e-9
+    assert np.abs(states[:, 6:9]).max() <= 1e-9
+
+
+def test_adrc_recovers_hover_after_a_velocity_kick():
+    """ADRC, disturbance disabled, start on the point with v = (0.2, -0.2, 0.1) m/s:
+    max |p - p_d| <= 0.1 m over 5 s (measured 0.049) and <= 1.5e-2 m after 3 s (5.7e-3)."""
+    nodist = dataclasses.replace(CFG.disturbance, enabled=False)
+    start = START.copy()
+    start[3:6] = [0.2, -0.2, 0.1]
+    _, states, _ = fly("ADRC", 5000, disturbance=nodist, start=start)
+    err = np.abs(states[:, :3] - REF[:3])
+    assert np.all(np.isfinite(states))
+    assert err.max() <= 0.1
+    assert err[3000:].max() <= 1.5e-2
+    assert err[:500].max() > 5e-3  # the kick did move it
