@@ -271,7 +271,7 @@ def load_config(path: str | Path | None = None) -> Config:
     path = Path(path) if path is not None else default_config_path()
     data = read_yaml(path)
     known = {*_SECTIONS, *_WORLD}
-    unknown = sorted(set(data) - known)
+    unknown = sorted(map(str, set(data) - known))
     if unknown:
         raise ConfigError(
             f"{path}: unknown section {unknown[0]!r}; allowed: {', '.join(sorted(known))}"

@@ -103,7 +103,7 @@ def section(cls: type[T], raw: Any, where: str) -> T:
         raise ConfigError(f"{where}: expected a mapping, got {type(raw).__name__}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(raw) - set(fields))
+    unknown = sorted(map(str, set(raw) - set(fields)))
     if unknown:
         raise ConfigError(
             f"{where}: unknown key {unknown[0]!r}; allowed keys: {', '.join(sorted(fields))}"

@@ -75,11 +75,13 @@ def _derivative(s, f, f_cmd, d, p, out):
     t_phi = arm * (f[3] - f[1])
     t_theta = arm * (f[2] - f[0])
     t_psi = p[P_CN] / kappa * (f[0] - f[1] + f[2] - f[3])
+    # An RK4 stage of a fast motor lag can dip below zero thrust; a rotor cannot spin faster
+    # than 0 in reverse here, so the gyroscopic speed uses the thrust clipped at zero.
     omega_r = (
-        np.sqrt(f[0] / kappa)
-        - np.sqrt(f[1] / kappa)
-        + np.sqrt(f[2] / kappa)
-        - np.sqrt(f[3] / kappa)
+        np.sqrt(max(f[0], 0.0) / kappa)
+        - np.sqrt(max(f[1], 0.0) / kappa)
+        + np.sqrt(max(f[2], 0.0) / kappa)
+        - np.sqrt(max(f[3], 0.0) / kappa)
     )
     sf, cf = np.sin(s[6]), np.cos(s[6])
     st, ct = np.sin(s[7]), np.cos(s[7])

@@ -244,23 +244,11 @@ def test_missing_file(tmp_path):
     assert "cannot read config" in message
 
 
-@pytest.mark.xfail(
-    reason="BUG: section() sorts the unknown keys; YAML keys of mixed types (1, 'mas'; or "
-    "'on', parsed as True) make sorted() raise TypeError instead of ConfigError",
-    strict=True,
-    raises=TypeError,
-)
 def test_unknown_keys_of_mixed_types_raise_config_error(tmp_path):
     message = load_error(write(tmp_path, "vehicle: {1: 2, mas: 3}\n"))
     assert "vehicle" in message
 
 
-@pytest.mark.xfail(
-    reason="BUG: load_config() sorts the unknown section names; mixed types (1, 'foo') make "
-    "sorted() raise TypeError instead of ConfigError",
-    strict=True,
-    raises=TypeError,
-)
 def test_unknown_sections_of_mixed_types_raise_config_error(tmp_path):
     message = load_error(write(tmp_path, "1: {}\nfoo: {}\n"))
     assert "unknown section" in message
@@ -269,4 +257,4 @@ def test_unknown_sections_of_mixed_types_raise_config_error(tmp_path):
 def test_single_non_string_unknown_key_is_a_config_error(tmp_path):
     """YAML 1.1 reads the key 'on' as True; alone it is reported (the sort has one element)."""
     message = load_error(write(tmp_path, "vehicle: {on: 1}\n"))
-    assert "unknown key True" in message
+    assert "unknown key 'True'" in message

@@ -158,13 +158,6 @@ def test_motor_lag_first_order():
     np.testing.assert_allclose(thrusts, np.repeat(expected[:, None], 4, axis=1), rtol=0, atol=1e-8)
 
 
-@pytest.mark.xfail(
-    reason="BUG: _derivative takes sqrt(f / kappa) of the RK4 stage rotor thrusts; with "
-    "dt / motor_time_constant > ~1.3 a stage thrust goes negative when a rotor command drops "
-    "to 0, Omega_r becomes NaN and NaN spreads to the whole state (RK4 on the lag itself is "
-    "stable up to dt / T = 2.78 and the rotor thrusts stay positive)",
-    strict=True,
-)
 def test_fast_motor_lag_with_zero_command_stays_finite():
     """motor_time_constant = 0.7 ms (allowed: [0, 1] s) at the 1 ms step, thrust cut to 0."""
     plant = QuadrotorPlant(dataclasses.replace(VEH, motor_time_constant=0.0007))
@@ -174,7 +167,7 @@ def test_fast_motor_lag_with_zero_command_stays_finite():
 
 
 def test_motor_lag_with_zero_command_at_dt_equal_T_is_finite():
-    """Contrast to the xfail above: dt / T = 1 keeps every RK4 stage thrust >= 0."""
+    """dt / T = 1: every RK4 stage thrust stays >= 0."""
     plant = QuadrotorPlant(dataclasses.replace(VEH, motor_time_constant=DT))
     _, states = fly(plant, np.zeros(4), 0.1)
     assert np.all(np.isfinite(states))
