@@ -51,7 +51,8 @@ def _allowed(meta: Mapping[str, Any]) -> str:
 
 def _check_range(value: float, meta: Mapping[str, Any], where: str) -> None:
     lo, hi = meta.get("lo"), meta.get("hi")
-    if not math.isfinite(value) and not (math.isinf(value) and hi is None and value > 0):
+    open_ended = (value > 0 and hi is None) or (value < 0 and lo is None)
+    if not math.isfinite(value) and not (math.isinf(value) and open_ended):
         raise ConfigError(f"{where}: {value!r} is not finite; expected {_allowed(meta)}")
     if (lo is not None and value < lo) or (hi is not None and value > hi):
         raise ConfigError(f"{where}: {value!r} is out of range; expected {_allowed(meta)}")
@@ -152,6 +153,9 @@ class VehicleConfig:
     thrust_coefficient: float = field(1.2e-5, lo=1e-9, hi=1.0, doc="kappa, N s^2 (Eq. 6)")
     moment_coefficient: float = field(2.0e-7, lo=1e-12, hi=1.0, doc="c_N, N m s^2 (Eq. 6)")
     max_rotor_thrust: float = field(math.inf, lo=0.0, doc="N per rotor; inf = no limit")
+    min_rotor_thrust: float = field(
+        0.0, hi=0.0, doc="N per rotor; 0 = rotors only push, -inf = the paper's ideal wrench"
+    )
     motor_time_constant: float = field(0.0, lo=0.0, hi=1.0, doc="s; 0 = no lag")
 
 

@@ -10,7 +10,7 @@ Input: the commanded wrench ``[u_T, tau_phi, tau_theta, tau_psi]`` in N and
 N m. It is allocated to the four rotors of the "+" layout of Eq. 6 (rotor 1
 at +x, 2 at -y, 3 at -x, 4 at +y; 1 and 3 turn so that their reaction
 torque is +z), each rotor thrust clipped to
-``[0, max_rotor_thrust]`` and optionally lagged by a first-order motor model;
+``[min_rotor_thrust, max_rotor_thrust]`` and optionally lagged by a first-order motor model;
 the rotors' speeds give the gyroscopic term of Eq. 5.
 
 The attitude equations are Eq. 7 (Euler-angle accelerations under the
@@ -32,8 +32,8 @@ STATE_SIZE = 12
 (P_MASS, P_G, P_JX, P_JY, P_JZ, P_JR, P_KX, P_KY, P_KZ, P_ARM, P_KAPPA, P_CN, P_FMAX, P_TAU) = (
     range(14)
 )
-P_POS_FORCE, P_ATT_TORQUE = 14, 15
-N_PARAMS = 16
+P_POS_FORCE, P_ATT_TORQUE, P_FMIN = 14, 15, 16
+N_PARAMS = 17
 
 
 def params_vector(vehicle: VehicleConfig, disturbance: DisturbanceConfig | None) -> np.ndarray:
@@ -48,7 +48,8 @@ def params_vector(vehicle: VehicleConfig, disturbance: DisturbanceConfig | None)
         vehicle.thrust_coefficient,
         vehicle.moment_coefficient,
     )
-    p[P_FMAX], p[P_TAU] = vehicle.max_rotor_thrust, vehicle.motor_time_constant
+    p[P_FMIN], p[P_FMAX] = vehicle.min_rotor_thrust, vehicle.max_rotor_thrust
+    p[P_TAU] = vehicle.motor_time_constant
     if disturbance is not None:
         p[P_POS_FORCE] = disturbance.position_units == "force"
         p[P_ATT_TORQUE] = disturbance.attitude_units == "torque"
@@ -57,14 +58,14 @@ def params_vector(vehicle: VehicleConfig, disturbance: DisturbanceConfig | None)
 
 @njit(cache=True, inline="always")
 def allocate(u_t, t_phi, t_theta, t_psi, p, out):
-    """Rotor thrusts (N) for a wrench, Eq. 6 inverted and clipped to [0, max]."""
+    """Rotor thrusts (N) for a wrench, Eq. 6 inverted and clipped to [min, max]."""
     arm, c = p[P_ARM], p[P_CN] / p[P_KAPPA]
     out[0] = 0.25 * u_t - 0.5 * t_theta / arm + 0.25 * t_psi / c
     out[1] = 0.25 * u_t - 0.5 * t_phi / arm - 0.25 * t_psi / c
     out[2] = 0.25 * u_t + 0.5 * t_theta / arm + 0.25 * t_psi / c
     out[3] = 0.25 * u_t + 0.5 * t_phi / arm - 0.25 * t_psi / c
     for k in range(4):
-        out[k] = min(max(out[k], 0.0), p[P_FMAX])
+        out[k] = min(max(out[k], p[P_FMIN]), p[P_FMAX])
 
 
 @njit(cache=True)

@@ -1,0 +1,129 @@
+"""The onboard flight stack: a setpoint and the vehicle's state -> the plant's wrench.
+
+Runs at the plant rate. External actuator setpoints bypass every loop:
+``wrench = denormalise(controls)`` converted FRD -> FLU, nothing else, so an
+offline simulation with the same zero-order hold reproduces it exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .frames import NedState, wrench_frd_to_flu
+from .onboard import (
+    AttitudeControl,
+    AttitudeGains,
+    PositionControl,
+    PositionGains,
+    PositionSetpoint,
+    RateControl,
+    RateGains,
+    ThrustCurve,
+)
+from .params import ParamTable
+from .setpoints import ActuatorSetpoint, AttitudeSetpoint, Setpoint
+
+
+def denormalise(controls: np.ndarray, params: ParamTable) -> np.ndarray:
+    """Plant wrench (FLU) of actuator controls [roll, pitch, yaw in -1..1, throttle 0..1].
+
+    ``torque_frd = controls[:3] * MOCK_TRQ_FS_{R,P,Y}`` (N m) and
+    ``thrust = controls[3] * MOCK_THR_FS`` (N); values outside the ranges are clipped.
+    """
+    c = np.asarray(controls, dtype=float)
+    torque = np.clip(c[:3], -1.0, 1.0) * torque_full_scale(params)
+    return wrench_frd_to_flu(min(max(c[3], 0.0), 1.0) * params["MOCK_THR_FS"], torque)
+
+
+def torque_full_scale(params: ParamTable) -> np.ndarray:
+    """Roll, pitch, yaw torque (N m) at normalised control 1."""
+    return np.array([params["MOCK_TRQ_FS_R"], params["MOCK_TRQ_FS_P"], params["MOCK_TRQ_FS_Y"]])
+
+
+def _gains(p: ParamTable) -> tuple[RateGains, AttitudeGains, PositionGains]:
+    axes = ("ROLL", "PITCH", "YAW")
+    rate = RateGains(
+        p=tuple(p[f"MC_{a}RATE_P"] for a in axes),
+        i=tuple(p[f"MC_{a}RATE_I"] for a in axes),
+        d=tuple(p[f"MC_{a}RATE_D"] for a in axes),
+        int_limit=(p["MC_RR_INT_LIM"], p["MC_PR_INT_LIM"], p["MC_YR_INT_LIM"]),
+    )
+    attitude = AttitudeGains(
+        p=(p["MC_ROLL_P"], p["MC_PITCH_P"], p["MC_YAW_P"]),
+        rate_max=tuple(math.radians(p[f"MC_{a}RATE_MAX"]) for a in axes),
+    )
+    position = PositionGains(
+        xy_p=p["MPC_XY_P"],
+        z_p=p["MPC_Z_P"],
+        xy_vel_p=p["MPC_XY_VEL_P_ACC"],
+        xy_vel_i=p["MPC_XY_VEL_I_ACC"],
+        z_vel_p=p["MPC_Z_VEL_P_ACC"],
+        z_vel_i=p["MPC_Z_VEL_I_ACC"],
+        xy_vel_max=p["MPC_XY_VEL_MAX"],
+        z_vel_max_up=p["MPC_Z_VEL_MAX_UP"],
+        z_vel_max_dn=p["MPC_Z_VEL_MAX_DN"],
+        tilt_max=math.radians(p["MPC_TILTMAX_AIR"]),
+        hover=p["MPC_THR_HOVER"],
+        gravity=p["MOCK_GRAVITY"],
+    )
+    return rate, attitude, position
+
+
+class Autopilot:
+    """Position, attitude and rate loops with the thrust curve, configured from parameters."""
+
+    def __init__(self, params: ParamTable) -> None:
+        self.params = params
+        rate, attitude, position = _gains(params)
+        self.rate = RateControl(rate)
+        self.attitude = AttitudeControl(attitude)
+        self.position = PositionControl(position)
+        self._thrust = 0.0
+        self.configure()
+
+    def configure(self) -> None:
+        """(Re)read gains, thrust curve and full scales from the parameters (after a PARAM_SET)."""
+        p = self.params
+        self.rate.gains, self.attitude.gains, self.position.gains = _gains(p)
+        weight = p["MOCK_MASS"] * p["MOCK_GRAVITY"]
+        self.curve = ThrustCurve(p["MPC_THR_HOVER"], weight, p["MOCK_THR_FS"])
+        self.torque_fs = torque_full_scale(p)
+
+    def reset(self) -> None:
+        """Clear every integrator (motors off)."""
+        self.rate.reset()
+        self.position.reset()
+        self._thrust = 0.0
+
+    def wrench(self, sp: Setpoint | None, ned: NedState, landed: bool, dt: float) -> np.ndarray:
+        """Plant wrench [u_T (N), tau (N m) x3] in FLU for setpoint ``sp`` (None: motors off)."""
+        if sp is None:
+            self.reset()
+            return np.zeros(4)
+        if isinstance(sp, ActuatorSetpoint):
+            return denormalise(sp.controls, self.params)
+        if isinstance(sp, PositionSetpoint):
+            q_sp, thrust = self.position.step(sp, ned.position, ned.velocity, ned.euler[2], dt)
+            rate_sp = self.attitude.step(ned.q, q_sp, sp.yaw_rate)
+        else:
+            rate_sp, thrust = self._attitude_target(sp, ned, dt)
+        self._thrust = thrust
+        torque = self.rate.step(rate_sp, ned.rates, dt, landed) * self.torque_fs
+        return wrench_frd_to_flu(self.curve.newtons(thrust), torque)
+
+    def _attitude_target(
+        self, sp: AttitudeSetpoint, ned: NedState, dt: float
+    ) -> tuple[np.ndarray, float]:
+        rates = np.nan_to_num(sp.rates)
+        if sp.q is not None:
+            rate_sp = self.attitude.step(ned.q, sp.q, float(rates[2]))
+        else:
+            rate_sp = rates
+        if sp.climb_rate is not None:
+            climb = PositionSetpoint(velocity=np.array([np.nan, np.nan, -sp.climb_rate]))
+            _, vertical = self.position.step(climb, ned.position, ned.velocity, ned.euler[2], dt)
+            tilt = math.cos(ned.euler[0]) * math.cos(ned.euler[1])
+            return rate_sp, min(vertical / max(tilt, 0.3), 1.0)
+        return rate_sp, self._thrust if sp.thrust is None else sp.thrust

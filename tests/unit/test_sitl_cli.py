@@ -1,0 +1,13 @@
+"""Command-line errors exit 2 with a message, never a traceback."""
+
+from __future__ import annotations
+
+from sitl_mock.cli import main
+
+
+def test_bad_period_and_links_exit_2(capsys):
+    assert main(["--period", "0.0015"]) == 2
+    assert main(["--api", "bogus:1:2"]) == 2
+    assert main(["--config", "/nonexistent/world.yaml"]) == 2
+    err = capsys.readouterr().err
+    assert "period" in err and "bad connection string" in err and "cannot read config" in err
