@@ -12,6 +12,7 @@ from .config import ConfigError, load_config
 EPILOG = """examples:
   adrc-companion reproduce --out runs/paper          # the paper's tables and figures
   adrc-companion reproduce --out runs/quick --quick  # a shortened run (< 1 min)
+  adrc-companion sensitivity --out runs/sensitivity  # Tables 2/4 under the other readings
   adrc-companion bench --json > bench.json           # speed of the pipeline
 """
 
@@ -33,6 +34,20 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, required=True, help="folder for results.json and PNGs")
     r.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
     r.add_argument("--quick", action="store_true", help="shortened run for tests (< 1 min)")
+    s = sub.add_parser(
+        "sensitivity",
+        help="re-run Tables 2 and 4 under each alternative reading of the paper (PAPER_NOTES)",
+        epilog="examples:\n"
+        "  adrc-companion sensitivity --out runs/sensitivity\n"
+        "  adrc-companion sensitivity --out runs/sens --quick --only istd_terminal td_start_zero",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    s.add_argument("--out", type=Path, required=True, help="folder for sensitivity.{md,json}")
+    s.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
+    s.add_argument(
+        "--quick", action="store_true", help="short runs; the first 3 alternatives unless --only"
+    )
+    s.add_argument("--only", nargs="+", metavar="KEY", help="run only these alternatives")
     b = sub.add_parser(
         "bench",
         help="time the Proposed pipeline + plant, single and batched",
@@ -56,6 +71,15 @@ def main(argv: list[str] | None = None) -> int:
         from .experiments.reproduce import reproduce
 
         reproduce(cfg, args.out, quick=args.quick)
+        return 0
+    if args.command == "sensitivity":
+        from .experiments.sensitivity import sensitivity
+
+        try:
+            sensitivity(cfg, args.out, quick=args.quick, only=args.only)
+        except ConfigError as exc:
+            print(f"adrc-companion: {exc}", file=sys.stderr)
+            return 2
         return 0
     from .bench import format_bench, run_bench
 

@@ -144,6 +144,7 @@ class SuperTwistingGains:
     c: float = field(2.0, lo=0.0, hi=1e6)
     k: float = field(2.0, lo=0.0, hi=1e6)
     w: float = field(5.5625, lo=0.0, hi=1e6)
+    feedforward: bool = field(True, doc="c e' + x_d'' in the law (PAPER_NOTES 5)")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,6 +1,7 @@
 """``sitl-mock``: start the PX4-compatible SITL vehicle.
 
-Exit codes: 0 after SIGINT/SIGTERM, 2 for a bad command line or config.
+Exit codes: 0 after SIGINT/SIGTERM (last stdout line "sitl-mock stopped ..."), 2 for a bad
+command line or config.
 """
 
 from __future__ import annotations
@@ -113,8 +114,14 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, LinkError, OSError) as exc:
         print(f"sitl-mock: {exc}", file=sys.stderr)
         return 2
-    signal.signal(signal.SIGINT, server.stop)
-    signal.signal(signal.SIGTERM, server.stop)
+    stopped_by: list[str] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stopped_by.append(signal.Signals(signum).name)
+        server.stop()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     print(server.describe(), flush=True)
     try:
         server.run()
@@ -122,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
         server.close()
         if args.stats:
             print(json.dumps(server.stats()), file=sys.stderr, flush=True)
+    logs = f", logs flushed to {args.log}" if args.log is not None else ""
+    cause = stopped_by[0] if stopped_by else "stop"
+    print(f"sitl-mock stopped ({cause}) at t={server.sim.t:.3f} s simulated{logs}", flush=True)
     return 0
 
 

@@ -149,7 +149,9 @@ class Server:
 
     def _open_links(self) -> None:
         o, n = self.opts, self.opts.instance
-        api = o.api if o.api is not None else f"udpout:127.0.0.1:{API_REMOTE + n}"
+        # PX4 caps the offboard remote at 14549 above instance 9 so it never reaches 14550.
+        api_remote = API_REMOTE + min(n, 9)
+        api = o.api if o.api is not None else f"udpout:127.0.0.1:{api_remote}"
         gcs = o.gcs if o.gcs is not None else f"udpout:127.0.0.1:{GCS_REMOTE}"
         plan = [
             (api, API_LOCAL + n if o.api_port is None else o.api_port, ONBOARD_PROFILE),

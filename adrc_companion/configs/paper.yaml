@@ -44,8 +44,12 @@ observers:                     # Table 1
 
 controllers:                   # Table 3
   proposed:
-    position: {c: 2, k: 2, w: 5.5625}
-    attitude: {c: 2, k: 6, w: 5.5625}
+    # Table 3 prints w = 5.5625 for both loops. In the position loop that value drives a
+    # limit cycle of +-0.084 rad at 0.56 Hz in the attitude command (docs/paper-notes.md,
+    # point 5); w = 0.5 leaves +-0.011 rad. feedforward: the law derived from sigma-dot
+    # (true) or Eq. 49 as printed (false).
+    position: {c: 2, k: 2, w: 0.5, feedforward: true}
+    attitude: {c: 2, k: 6, w: 5.5625, feedforward: true}
   adrc:
     omega0: 50
     position_kp: [10, 15, 15]  # k_x1, k_y1, k_z1
@@ -55,7 +59,7 @@ controllers:                   # Table 3
     td: han
   options:
     compensate_gravity: true   # PAPER_NOTES 6
-    velocity_from: observer    # e' from the ESO's z2 (ADRC) or the measured velocity
+    velocity_from: measured    # e' = x_d' - x' with the measured velocity (Eq. 48), or the ESO's z2
     td_start: reference        # PAPER_NOTES 12
   limits:
     thrust_min: 0.0
@@ -76,10 +80,10 @@ experiments:
     R_values: [5, 10, 15, 20, 30, 50]
   eso:                         # Section 4.3 (PAPER_NOTES 10)
     duration: 20.0
-    dt: 0.001
+    dt: 0.0001                 # the ESOs' fractional powers chatter at 1 ms (PAPER_NOTES 10)
     truth: prescribed
     settle_band: 0.0            # Table 2 settling: |error| <= settle_floor from then on (PAPER_NOTES 10)
-    settle_floor: 0.02
+    settle_floor: 0.05
   tracking:                    # Section 4.4 (PAPER_NOTES 11)
     duration: 20.0
     dt: 0.001

@@ -36,13 +36,15 @@ def super_twisting_update(
 ) -> tuple[float, float]:
     """Commanded acceleration and sigma; ``p = [c, k, w, f]``, integrator state ``eta[j]``.
 
-    ``f`` weighs the reference-acceleration feed-forward (1 as derived).
+    ``f = 1`` is the law derived above; ``f = 0`` drops the feed-forward
+    ``c e' + x_d''`` as Eq. 49 prints it (Theorem 3 then treats it as a
+    perturbation the super-twisting term must dominate).
     """
     c, k, w = p[0], p[1], p[2]
     sigma = c * e + de
     s = -k * sig(sigma, 0.5) + eta[j]
     eta[j] -= dt * w * sign(sigma)
-    return c * de + p[3] * acc_ref - d_hat - s, sigma
+    return p[3] * (c * de + acc_ref) - d_hat - s, sigma
 
 
 @njit(cache=True)

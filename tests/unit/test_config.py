@@ -8,7 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from adrc_companion.config import Config, ConfigError, default_config_path, load_config
+from adrc_companion.config import (
+    Config,
+    ConfigError,
+    SuperTwistingGains,
+    default_config_path,
+    load_config,
+)
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.yaml"
 
@@ -70,7 +76,10 @@ def test_controllers_table_3(cfg):
     assert (a.attitude_kp, a.attitude_kd) == (900.0, 60.0)  # k_1, k_2
     assert a.td == "han"
     p = cfg.controllers.proposed
-    assert (p.position.c, p.position.k, p.position.w) == (2.0, 2.0, 5.5625)
+    # The position loop's w departs from Table 3's 5.5625 (docs/paper-notes.md, point 5);
+    # the schema's default keeps the printed value.
+    assert (p.position.c, p.position.k, p.position.w) == (2.0, 2.0, 0.5)
+    assert SuperTwistingGains().w == 5.5625
     assert (p.attitude.c, p.attitude.k, p.attitude.w) == (2.0, 6.0, 5.5625)
 
 
