@@ -7,7 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from .config import ConfigError, load_config
+from .config import ConfigError, load_config, override, parse_set
+
+SET_HELP = "override a config value, e.g. --set controllers.proposed.position.w=5.5625"
 
 EPILOG = """examples:
   adrc-companion reproduce --out runs/paper          # the paper's tables and figures
@@ -33,6 +35,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--out", type=Path, required=True, help="folder for results.json and PNGs")
     r.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     r.add_argument("--quick", action="store_true", help="shortened run for tests (< 1 min)")
     s = sub.add_parser(
         "sensitivity",
@@ -44,6 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--out", type=Path, required=True, help="folder for sensitivity.{md,json}")
     s.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     s.add_argument(
         "--quick", action="store_true", help="short runs; the first 3 alternatives unless --only"
     )
@@ -55,6 +59,7 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     b.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
+    b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     b.add_argument("--json", action="store_true", help="write one JSON object to stdout")
     b.add_argument("--seconds", type=float, default=1.0, help="time per measurement (s)")
     return p
@@ -63,7 +68,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        cfg = load_config(args.config)
+        cfg = override(load_config(args.config), parse_set(getattr(args, "set", [])))
     except ConfigError as exc:
         print(f"adrc-companion: {exc}", file=sys.stderr)
         return 2

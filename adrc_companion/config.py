@@ -11,7 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 from sitl_mock.config import (
     ConfigError,
@@ -22,7 +26,7 @@ from sitl_mock.config import (
     section,
 )
 
-__all__ = ["Config", "ConfigError", "default_config_path", "load_config"]
+__all__ = ["Config", "ConfigError", "default_config_path", "load_config", "override", "parse_set"]
 
 PI = math.pi
 
@@ -282,3 +286,44 @@ def load_config(path: str | Path | None = None) -> Config:
         for name, cls in {**_WORLD, **_SECTIONS}.items()
     }
     return Config(**parts, source=str(path))
+
+
+def _override_one(obj: Any, parts: list[str], value: Any, path: str) -> Any:
+    """``obj`` with the field at ``parts`` replaced; the leaf is validated like a YAML value."""
+    name, rest = parts[0], parts[1:]
+    names = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) else []
+    if name not in names:
+        allowed = ", ".join(names) if names else "none (not a section)"
+        raise ConfigError(f"override {path!r}: unknown field {name!r}; allowed: {allowed}")
+    if rest:
+        value = _override_one(getattr(obj, name), rest, value, path)
+    else:
+        parent = path.rpartition(".")[0] or "<config>"
+        value = getattr(section(type(obj), {name: value}, parent), name)
+    return dataclasses.replace(obj, **{name: value})
+
+
+def override(cfg: Config, changes: Mapping[str, Any]) -> Config:
+    """``cfg`` with each dotted path of ``changes`` set to its value (``dataclasses.replace``).
+
+    Raises ``ConfigError`` naming the path if a field is unknown or the value
+    is not allowed there (wrong type, out of range, not one of the choices).
+    """
+    for path, value in changes.items():
+        cfg = _override_one(cfg, path.split("."), value, path)
+    return cfg
+
+
+def parse_set(items: list[str]) -> dict[str, Any]:
+    """``["a.b=1", "c=[1, 2]"]`` -> ``{"a.b": 1, "c": (1, 2)}``; values are read as YAML."""
+    changes: dict[str, Any] = {}
+    for item in items:
+        path, sep, text = item.partition("=")
+        if not sep or not path:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. experiments.eso.dt=1e-4")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"--set {item!r}: value is not valid YAML: {exc}") from None
+        changes[path.strip()] = tuple(value) if isinstance(value, list) else value
+    return changes

@@ -21,24 +21,12 @@ QUICK_SECONDS = 5.0
 
 
 def settings(cfg: Config, quick: bool) -> dict:
-    """Every open choice and its value (PAPER_NOTES), as recorded in results.json."""
+    """Every open choice and its value (PAPER_NOTES): the whole resolved config."""
+    resolved = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.name != "source"}
     return {
         "config": cfg.source,
         "quick": quick,
-        "istd_attractor": cfg.differentiators.istd.attractor,
-        "vgfeso": dataclasses.asdict(cfg.observers.vgfeso),
-        "eso_experiment": dataclasses.asdict(cfg.experiments.eso),
-        "td_experiment": dataclasses.asdict(cfg.experiments.td),
-        "tracking": dataclasses.asdict(cfg.experiments.tracking),
-        "cascade_options": dataclasses.asdict(cfg.controllers.options),
-        "limits": dataclasses.asdict(cfg.controllers.limits),
-        "disturbance_units": {
-            "position": cfg.disturbance.position_units,
-            "attitude": cfg.disturbance.attitude_units,
-        },
-        "vehicle": dataclasses.asdict(cfg.vehicle),
-        "nominal": dataclasses.asdict(cfg.nominal),
-        "seed": cfg.experiments.seed,
+        **{name: dataclasses.asdict(value) for name, value in resolved.items()},
     }
 
 

@@ -21,9 +21,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from sitl_mock.config import section
-
-from ..config import Config, ConfigError
+from ..config import Config, ConfigError, override
 from .eso import COLUMNS, ESO_NAMES, run_eso_comparison
 from .reproduce import QUICK_SECONDS, TABLE4_CONTROLLERS
 from .tracking import simulate_tracking
@@ -182,32 +180,6 @@ ALTERNATIVES: tuple[Alternative, ...] = (
         {"controllers.options.velocity_from": "observer"},
     ),
 )
-
-
-def _override_one(obj: Any, parts: list[str], value: Any, path: str) -> Any:
-    """``obj`` with the field at ``parts`` replaced; the leaf is validated like a YAML value."""
-    name, rest = parts[0], parts[1:]
-    names = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) else []
-    if name not in names:
-        allowed = ", ".join(names) if names else "none (not a section)"
-        raise ConfigError(f"override {path!r}: unknown field {name!r}; allowed: {allowed}")
-    if rest:
-        value = _override_one(getattr(obj, name), rest, value, path)
-    else:
-        parent = path.rpartition(".")[0] or "<config>"
-        value = getattr(section(type(obj), {name: value}, parent), name)
-    return dataclasses.replace(obj, **{name: value})
-
-
-def override(cfg: Config, changes: Mapping[str, Any]) -> Config:
-    """``cfg`` with each dotted path of ``changes`` set to its value (``dataclasses.replace``).
-
-    Raises ``ConfigError`` naming the path if a field is unknown or the value
-    is not allowed there (wrong type, out of range, not one of the choices).
-    """
-    for path, value in changes.items():
-        cfg = _override_one(cfg, path.split("."), value, path)
-    return cfg
 
 
 def affects_table2(alt: Alternative) -> bool:

@@ -52,7 +52,8 @@ def test_reproduce_quick_writes_results_tables_and_figures(tmp_path: Path) -> No
         assert all(v >= 0.0 for v in iae.values())
     assert results["paper"]["table4"]["Proposed"]["sum"] == TABLE4["Proposed"][-1]
     assert results["settings"]["quick"] is True
-    assert "tracking" in results["settings"]
+    assert results["settings"]["experiments"]["tracking"]["start"] == "on_reference"
+    assert results["settings"]["controllers"]["proposed"]["position"]["w"] == 0.5
     assert "Table 2" in proc.stdout and "Table 4" in proc.stdout
     assert "Section 4.4" in proc.stderr
     for name in FIGURES:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from adrc_companion.config import ConfigError, load_config
+from adrc_companion.config import ConfigError, load_config, override, parse_set
 from adrc_companion.experiments.eso import COLUMNS
 from adrc_companion.experiments.sensitivity import (
     ALTERNATIVES,
@@ -18,7 +18,6 @@ from adrc_companion.experiments.sensitivity import (
     affects_table2,
     affects_table4,
     evaluate,
-    override,
 )
 
 
@@ -122,3 +121,13 @@ def test_sensitivity_help_shows_an_example() -> None:
     proc = run_cli("sensitivity", "--help")
     assert proc.returncode == 0
     assert "example" in proc.stdout and "--only" in proc.stdout
+
+
+def test_parse_set_reads_yaml_values_and_rejects_malformed_items() -> None:
+    changes = parse_set(["controllers.proposed.position.w=5.5625", "vehicle.drag=[0, 0, 0]"])
+    assert changes == {"controllers.proposed.position.w": 5.5625, "vehicle.drag": (0, 0, 0)}
+    cfg = override(load_config(), changes)
+    assert cfg.controllers.proposed.position.w == 5.5625
+    assert cfg.vehicle.drag == (0.0, 0.0, 0.0)
+    with pytest.raises(ConfigError, match="KEY=VALUE"):
+        parse_set(["no-equals-sign"])
