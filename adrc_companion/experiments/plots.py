@@ -84,6 +84,8 @@ def tracking_figures(runs: dict[str, TrackingRun], out: Path) -> list[Path]:
         ax.set_ylabel(f"{axis} ({'m' if j < 3 else 'rad'})")
     axes[0, 0].legend(fontsize=7)
     axes[0, 1].legend(fontsize=7)
+    axes[2, 0].set_xlabel("t (s)")
+    axes[2, 1].set_xlabel("t (s)")
     paths = [_save(fig, out / "fig8_tracking.png")]
 
     fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)

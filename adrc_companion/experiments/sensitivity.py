@@ -174,6 +174,22 @@ ALTERNATIVES: tuple[Alternative, ...] = (
         },
     ),
     Alternative(
+        "ideal_actuators",
+        11,
+        "rotors may pull (the wrench of Eq. 7 applied as is), no torque limit",
+        {"vehicle.min_rotor_thrust": -math.inf, "controllers.limits.torque_max": (1e3, 1e3, 1e3)},
+    ),
+    Alternative(
+        "ideal_actuators_w_table3",
+        5,
+        "ideal actuators and position w = 5.5625 (Table 3)",
+        {
+            "vehicle.min_rotor_thrust": -math.inf,
+            "controllers.limits.torque_max": (1e3, 1e3, 1e3),
+            "controllers.proposed.position.w": 5.5625,
+        },
+    ),
+    Alternative(
         "velocity_observer",
         5,
         "velocity error from the ESO's z2, not the measured velocity",
