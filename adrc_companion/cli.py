@@ -12,6 +12,8 @@ from .config import ConfigError, load_config, override, parse_set
 SET_HELP = "override a config value, e.g. --set controllers.proposed.position.w=5.5625"
 
 EPILOG = """examples:
+  adrc-companion demo                                # sitl-mock + the helix over MAVLink
+  adrc-companion fly --connect udpin:0.0.0.0:14540   # fly a PX4 / sitl-mock vehicle
   adrc-companion reproduce --out runs/paper          # the paper's tables and figures
   adrc-companion reproduce --out runs/quick --quick  # a shortened run (< 1 min)
   adrc-companion sensitivity --out runs/sensitivity  # Tables 2/4 under the other readings
@@ -62,6 +64,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     b.add_argument("--json", action="store_true", help="write one JSON object to stdout")
     b.add_argument("--seconds", type=float, default=1.0, help="time per measurement (s)")
+    from .runtime.commands import add_parsers
+
+    add_parsers(sub)
     return p
 
 
@@ -72,6 +77,10 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"adrc-companion: {exc}", file=sys.stderr)
         return 2
+    if args.command in ("fly", "demo"):
+        from .runtime.commands import run_demo, run_fly
+
+        return run_fly(cfg, args) if args.command == "fly" else run_demo(cfg, args)
     if args.command == "reproduce":
         from .experiments.reproduce import reproduce
 

@@ -1,0 +1,809 @@
+"""The companion's flight: connect, engage, fly the plan with the cascade, land, log.
+
+One thread. Each telemetry sample (``link.telemetry``) steps the controller with
+``dt`` taken from the samples' own timestamps (the autopilot's clock, the mock's
+simulated time in lockstep), never the wall clock; the wall clock
+(``time.monotonic``) only measures deadlines, latency and silence.
+
+* Real time (``lockstep=False``): telemetry is requested at ``rate_hz``; the newest
+  sample is answered as soon as it arrives (telemetry-to-setpoint latency), a tick
+  whose setpoint goes out more than 1.5 periods after the previous one, or whose
+  latency exceeds a period, counts as a missed deadline. While no fresh sample comes
+  the last setpoint's safe counterpart is re-sent every period.
+* Lockstep (``lockstep=True``, against ``sitl-mock --lockstep``): every sample is
+  answered, in order, with a setpoint naming its timestamp; the vehicle waits for it,
+  so the run is deterministic and as fast as the loop.
+
+Phases: ``warmup`` (PX4: stream idle setpoints for ``WARMUP_S`` of data time) ->
+``engage`` (OFFBOARD or GUIDED, arm; ArduPilot also takes off) -> ``fly`` (the
+plan: take-off segment, then the trajectory) -> ``land`` (NAV_LAND / LAND, disarm
+when on the ground) -> ``done``. ``stopped``: someone else took the vehicle (mode
+change or disarm), or a persistent fault made the companion ask for HOLD.
+
+Exit codes: 0 flown (or landed after SIGINT/SIGTERM), 1 the autopilot refused or the
+flight could not start, 2 a usage error (bad URL, no heartbeat, unsupported output),
+3 another client took control, 4 a persistent fault (the companion asked to hold).
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from .. import frames
+from ..config import Config
+from ..control.baselines import CONTROLLERS
+from ..control.cascade import COLUMN, INTERNALS, CascadeController
+from ..link import connection as conn_mod
+from ..link import setpoints as sp
+from ..link.connection import ARDUPILOT, PX4, Link, LinkError, mode_name
+from ..link.telemetry import Sample, TelemetryDecoder
+from ..trajectories import FlightPlan, make_trajectory
+from . import safety
+
+#: PX4 wants setpoints streaming for ~1 s before OFFBOARD; we give it this much data time.
+WARMUP_S = 1.1
+#: Gain (1/s) of the attitude error in the ``rates`` output and of the altitude error in
+#: ArduPilot's climb-rate thrust.
+RATE_OUTPUT_GAIN, CLIMB_GAIN = 6.0, 1.0
+#: Ground-station-visible EXTENDED_SYS_STATE.landed_state value for "on ground".
+LANDED_ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TAKEN, EXIT_FAULT = 0, 1, 2, 3, 4
+
+PARAMS_PX4 = ["MPC_THR_HOVER", "COM_OF_LOSS_T", "MOCK_THR_FS"]
+PARAMS_MOCK = ["MOCK_TRQ_FS_R", "MOCK_TRQ_FS_P", "MOCK_TRQ_FS_Y"]
+PARAMS_ARDUPILOT = ["MOT_THST_HOVER", "GUID_OPTIONS", "PILOT_SPEED_UP", "PILOT_SPEED_DN"]
+
+
+@dataclass
+class FlyOptions:
+    """What ``adrc-companion fly`` was asked to do."""
+
+    connect: str
+    trajectory: str = "helix"
+    duration: float | None = None
+    rate_hz: float = 500.0
+    output: str = "auto"  # auto | actuator | attitude | rates
+    autopilot: str = "auto"  # auto | px4 | ardupilot
+    lockstep: bool = False
+    log_dir: Path | None = None
+    controller: str = "Proposed"
+    takeoff_s: float | None = None
+    stale_s: float = 0.25
+    hold_after_s: float = 1.0
+    heartbeat_timeout_s: float = 15.0
+    land_timeout_s: float = 60.0
+    inject_nan_at: float | None = None  # test hook: NaN torque from this flight time (s)
+    quiet: bool = False
+
+
+@dataclass
+class Recorder:
+    """Per control step, from engagement to the end of the flight (lists -> arrays)."""
+
+    t: list = field(default_factory=list)
+    state: list = field(default_factory=list)
+    reference: list = field(default_factory=list)
+    wrench: list = field(default_factory=list)
+    setpoint: list = field(default_factory=list)
+    internals: list = field(default_factory=list)
+    period_s: list = field(default_factory=list)
+    latency_s: list = field(default_factory=list)
+    missed: list = field(default_factory=list)
+    saturated: list = field(default_factory=list)
+    segment: list = field(default_factory=list)
+    safe: list = field(default_factory=list)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        n_int = len(INTERNALS)
+        shapes = {"state": 12, "reference": 4, "wrench": 4, "setpoint": 4, "saturated": 4}
+        out: dict[str, np.ndarray] = {}
+        for name, values in self.__dict__.items():
+            if name == "internals":
+                out[name] = np.array(values, dtype=float).reshape(len(values), n_int)
+            elif name in shapes:
+                dtype = bool if name == "saturated" else float
+                out[name] = np.array(values, dtype=dtype).reshape(len(values), shapes[name])
+            elif name in ("missed", "safe"):
+                out[name] = np.array(values, dtype=bool)
+            elif name == "segment":
+                out[name] = np.array(values, dtype="U8")
+            else:
+                out[name] = np.array(values, dtype=float)
+        return out
+
+
+class FlightError(Exception):
+    """Ends the flight with ``code`` and a one-line message (no traceback)."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class Flight:
+    """One ``fly``: build with the config and options, then ``run()`` -> exit code."""
+
+    def __init__(self, cfg: Config, opts: FlyOptions) -> None:
+        if not 250.0 <= opts.rate_hz <= 1000.0 and not opts.lockstep:
+            raise FlightError(f"--rate {opts.rate_hz:g} out of range 250..1000 Hz", EXIT_USAGE)
+        self.cfg, self.opts = cfg, opts
+        try:
+            self.trajectory = make_trajectory(
+                opts.trajectory, cfg.experiments.tracking.yaw, opts.duration
+            )
+        except ValueError as exc:
+            raise FlightError(str(exc), EXIT_USAGE) from None
+        if opts.controller not in CONTROLLERS:
+            names = ", ".join(CONTROLLERS)
+            raise FlightError(f"unknown controller {opts.controller!r}; use {names}", EXIT_USAGE)
+        self.ctrl = CascadeController(CONTROLLERS[opts.controller](cfg))
+        # Load the compiled kernel now, not at the engagement sample (reset again there).
+        self.ctrl.reset(np.zeros(12), np.zeros(4))
+        self.ctrl.step(np.zeros(4), np.zeros(12), 1.0 / opts.rate_hz)
+        nom, lim = cfg.nominal, cfg.controllers.limits
+        self.mass, self.gravity, self.inertia = nom.mass, nom.gravity, tuple(nom.inertia)
+        self.torque_max, self.thrust_max = tuple(lim.torque_max), lim.thrust_max
+        self.tilt_max = lim.tilt_max
+        self.rec = Recorder()
+        self.decoder = TelemetryDecoder()
+        self.watchdog = safety.Watchdog(opts.stale_s)
+        self.latch = safety.FaultLatch(opts.hold_after_s)
+        self.link: Link | None = None
+        self.phase = "connect"
+        self.autopilot = PX4
+        self.output = opts.output
+        self.norm: sp.Normalisation | None = None
+        self.params: dict[str, float] = {}
+        self.climb_semantics = False
+        self.plan: FlightPlan | None = None
+        self.engage_us: int | None = None
+        self.prev_us: int | None = None
+        self.last_sample: Sample | None = None
+        self.last_send = 0.0
+        self.last_msg: Any = None
+        self.warm_start_us: int | None = None
+        self.pending: str | None = None  # "mode", "arm", "takeoff", "land", "disarm"
+        self.pending_at = 0.0
+        self.tries = 0
+        self.engaged_at = 0.0
+        self.signal_name: str | None = None
+        self.exit_code = EXIT_OK
+        self.message = ""
+        self.land_started = 0.0
+        self.on_ground_since: int | None = None
+        self.next_hb_request = 0.0
+        self.stale_reported = False
+        self.fault_reported = ""
+        self.samples_seen = 0
+        self.repeated = 0
+        self.sent_setpoints = 0
+        self.saturation_events = 0
+        self.t_start_wall = time.monotonic()
+
+    # ------------------------------------------------------------------ output
+
+    def say(self, text: str) -> None:
+        if not self.opts.quiet:
+            print(f"adrc-companion: {text}", flush=True)
+
+    # ------------------------------------------------------------------ set-up
+
+    def _connect(self) -> None:
+        o = self.opts
+        tlog = o.log_dir / "mavlink.tlog" if o.log_dir is not None else None
+        try:
+            self.link = Link(o.connect, tlog)
+        except LinkError as exc:
+            raise FlightError(str(exc), EXIT_USAGE) from None
+        link = self.link
+        link.on_message = self._on_message
+        link.on_text = lambda text: self.say(f"autopilot: {text}")
+        try:
+            hb = link.wait_heartbeat(o.heartbeat_timeout_s)
+        except LinkError as exc:
+            raise FlightError(str(exc), EXIT_USAGE) from None
+        kind = hb.autopilot if o.autopilot == "auto" else o.autopilot
+        if kind not in (PX4, ARDUPILOT):
+            raise FlightError(
+                "the HEARTBEAT names neither PX4 nor ArduPilot; pass --autopilot px4|ardupilot",
+                EXIT_USAGE,
+            )
+        self.autopilot = kind
+        link.request_message(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        names = PARAMS_PX4 + PARAMS_MOCK if kind == PX4 else PARAMS_ARDUPILOT + PARAMS_MOCK
+        self.params = link.read_params(names[:3] if kind == PX4 else names[:4], timeout=3.0)
+        if "MOCK_THR_FS" in self.params or kind == ARDUPILOT:
+            self.params.update(link.read_params(names, timeout=2.0))
+        link.wait(lambda: link.autopilot_version is not None, 1.0)
+        self._choose_output()
+        self.norm = sp.Normalisation.from_params(
+            self.params, self.mass * self.gravity, self.torque_max, self.thrust_max
+        )
+        self._request_streams()
+        version = self._version_text()
+        self.say(
+            f"connected to {kind} {version} sysid {link.target_system} on {o.connect}; "
+            f"output {self.output}, thrust model hover {self.norm.thrust.hover:.3f} "
+            f"full scale {self.norm.thrust.full_scale:.2f} N ({self.norm.source}), "
+            f"{'lockstep' if o.lockstep else f'{o.rate_hz:g} Hz'}"
+        )
+
+    def _version_text(self) -> str:
+        v = self.link.autopilot_version if self.link else None
+        if v is None:
+            return "(version unknown)"
+        sw = v.flight_sw_version
+        return f"{sw >> 24 & 0xFF}.{sw >> 16 & 0xFF}.{sw >> 8 & 0xFF}"
+
+    def _px4_version(self) -> tuple[int, int] | None:
+        v = self.link.autopilot_version if self.link else None
+        if v is None or not v.flight_sw_version:
+            return None
+        return (v.flight_sw_version >> 24 & 0xFF, v.flight_sw_version >> 16 & 0xFF)
+
+    def _choose_output(self) -> None:
+        mock = "MOCK_THR_FS" in self.params
+        if self.output == "auto":
+            self.output = "actuator" if mock else "attitude"
+        if self.output == "actuator" and not mock:
+            if self.autopilot == PX4:
+                ver = self._px4_version()
+                vtext = "" if ver is None else f" {ver[0]}.{ver[1]}"
+                raise FlightError(
+                    f"PX4{vtext} decodes and ignores SET_ACTUATOR_CONTROL_TARGET (since 1.14; "
+                    "no MOCK_THR_FS parameter, so this is not sitl-mock): refusing to fly "
+                    "blind. Use --output attitude (or rates).",
+                    EXIT_USAGE,
+                )
+            raise FlightError(
+                "ArduPilot does not take SET_ACTUATOR_CONTROL_TARGET in GUIDED: "
+                "use --output attitude (or rates)",
+                EXIT_USAGE,
+            )
+        if self.autopilot == ARDUPILOT and self.output != "actuator":
+            guid = int(self.params.get("GUID_OPTIONS", 0))
+            self.climb_semantics = not guid & 8
+            if self.climb_semantics:
+                self.say(
+                    "ArduPilot GUID_OPTIONS bit 3 is clear: SET_ATTITUDE_TARGET.thrust is a "
+                    "climb rate; sending 0.5 + climb / (2 PILOT_SPEED_UP|DN) "
+                    "(set GUID_OPTIONS |= 8 to send thrust)"
+                )
+            else:
+                self.say("ArduPilot GUID_OPTIONS bit 3 set: sending normalised thrust")
+
+    def _request_streams(self) -> None:
+        link, o = self.link, self.opts
+        ids = {n: getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in
+               ("ODOMETRY", "ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION",
+                "HIGHRES_IMU", "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE")}  # fmt: skip
+        rate = o.rate_hz
+        if self.autopilot == ARDUPILOT:
+            plan = {"ATTITUDE": rate, "LOCAL_POSITION_NED": rate, "ODOMETRY": -1}
+        elif o.lockstep:
+            plan = {"ATTITUDE": -1, "LOCAL_POSITION_NED": -1, "ODOMETRY": 0}
+        else:
+            plan = {"ODOMETRY": rate, "ATTITUDE": 10.0, "LOCAL_POSITION_NED": 10.0}
+        plan.update({"ATTITUDE_QUATERNION": -1, "HIGHRES_IMU": -1, "GLOBAL_POSITION_INT": 5.0,
+                     "EXTENDED_SYS_STATE": 10.0})  # fmt: skip
+        for name, hz in plan.items():
+            link.message_interval(ids[name], hz)
+
+    def _on_message(self, msg: Any, received: float) -> None:
+        self.decoder.feed(msg, received)
+
+    # ------------------------------------------------------------------ signals
+
+    def _on_signal(self, signum: int, _frame: Any) -> None:
+        name = signal.Signals(signum).name
+        if self.signal_name is not None:
+            raise KeyboardInterrupt  # a second signal: stop now (logs are still flushed)
+        self.signal_name = name
+
+    # ------------------------------------------------------------------ the loop
+
+    def run(self) -> int:
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            self._connect()
+            self.phase = "warmup" if self.autopilot == PX4 else "engage"
+            self._loop()
+        except FlightError as exc:
+            self.exit_code, self.message = exc.code, str(exc)
+        except KeyboardInterrupt:
+            self.exit_code, self.message = EXIT_OK, "second signal: stopped at once"
+        finally:
+            for s, handler in old.items():
+                signal.signal(s, handler)
+            if self.link is not None:
+                self.link.close()
+        if self.message:
+            self.say(self.message)
+        return self.exit_code
+
+    def _loop(self) -> None:
+        link, o = self.link, self.opts
+        period = 1.0 / o.rate_hz
+        first_deadline = time.monotonic() + o.heartbeat_timeout_s
+        while self.phase not in ("done", "stopped"):
+            now = time.monotonic()
+            link.poll(min(period, 0.02) if not o.lockstep else 0.02)
+            now = time.monotonic()
+            link.beat(now)
+            if self.signal_name is not None and self.phase not in ("land",):
+                self._start_landing(f"{self.signal_name}: landing")
+            self._check_pending(now)
+            self._check_mode(now)
+            if self.phase in ("done", "stopped"):
+                break
+            got = False
+            while True:
+                sample = self.decoder.next() if o.lockstep else self.decoder.latest()
+                if sample is None:
+                    break
+                got = True
+                self._on_sample(sample)
+                if not o.lockstep or self.phase in ("done", "stopped"):
+                    break
+            now = time.monotonic()
+            if not got:
+                if self.last_sample is None and now > first_deadline:
+                    raise FlightError(
+                        f"no telemetry (ODOMETRY or ATTITUDE + LOCAL_POSITION_NED) within "
+                        f"{o.heartbeat_timeout_s:g} s",
+                        EXIT_USAGE,
+                    )
+                self._idle(now, period)
+            if self.phase in ("fly", "land") and now >= self.next_hb_request:
+                # PX4 sends HEARTBEAT at 1 Hz; ask for it more often to see a mode change fast.
+                self.next_hb_request = now + 0.2
+                link.request_message(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
+            if self.phase == "land" and now - self.land_started > o.land_timeout_s:
+                raise FlightError("landing did not finish in time; the autopilot has it", 1)
+
+    # ------------------------------------------------------------------ per sample
+
+    def _on_sample(self, s: Sample) -> None:
+        now = time.monotonic()
+        self.samples_seen += 1
+        if self.prev_us is not None and s.t_us <= self.prev_us:
+            self.repeated += 1  # a repeated or out-of-order sample: never stepped twice
+            if self.opts.lockstep and s.t_us == self.prev_us:
+                return
+            return
+        if self.watchdog.fresh(now) and self.stale_reported:
+            self.say(f"telemetry back (t = {s.t:.3f} s); resuming")
+            self.stale_reported = False
+        dt = None if self.prev_us is None else (s.t_us - self.prev_us) * 1e-6
+        self.prev_us = s.t_us
+        self.last_sample = s
+        if self.phase == "warmup":
+            if self.warm_start_us is None:
+                self.warm_start_us = s.t_us
+            if (s.t_us - self.warm_start_us) * 1e-6 >= WARMUP_S and self.pending is None:
+                self.phase = "engage"
+            self._send_idle(s)
+        elif self.phase == "engage":
+            self._engage_step(s)
+            if self.phase == "fly":
+                self._fly(s, dt, now)
+            else:
+                self._send_idle(s)
+        elif self.phase == "fly":
+            self._fly(s, dt, now)
+        elif self.phase == "land":
+            self._land_step(s)
+
+    def _send(self, msg: Any) -> None:
+        self.link.send(msg)
+        self.last_msg = msg
+        self.last_send = time.monotonic()
+        self.sent_setpoints += 1
+
+    def _target(self) -> tuple[int, int]:
+        return (self.link.target_system, self.link.target_component or 1)
+
+    def _idle_message(self, s: Sample, thrust: float = 0.0) -> Any:
+        mav = self.link.mav
+        if self.output == "actuator":
+            return sp.actuator_message(mav, s.t_us, np.zeros(4), self._target())
+        q = frames.attitude_quaternion(0.0, 0.0, float(s.state[8]))
+        if self.climb_semantics:
+            thrust = 0.5 if thrust > 0 else 0.0
+        return sp.attitude_message(mav, s.t_us, q, thrust, self._target())
+
+    def _send_idle(self, s: Sample) -> None:
+        self._send(self._idle_message(s))
+
+    # ------------------------------------------------------------------ engage
+
+    def _engage_step(self, s: Sample) -> None:
+        link = self.link
+        if self.pending is not None:
+            return
+        hb = link.heartbeat
+        armed = hb is not None and hb.armed
+        in_mode = hb is not None and self._is_control_mode(hb.custom_mode)
+        if self.tries > 6:
+            raise FlightError(f"the autopilot refused to engage ({self.message})", EXIT_REFUSED)
+        if not in_mode and self.pending_ok("mode"):
+            self._request("mode")
+        elif not armed and self.pending_ok("arm"):
+            self._request("arm")
+
+    def pending_ok(self, what: str) -> bool:
+        done = getattr(self, f"_done_{what}", False)
+        return not done
+
+    def _request(self, what: str) -> None:
+        link = self.link
+        self.pending, self.pending_at = what, time.monotonic()
+        self.tries += 1
+        if what == "mode":
+            if self.autopilot == PX4:
+                link.set_px4_mode(conn_mod.PX4_OFFBOARD_MAIN)
+            else:
+                link.set_copter_mode(conn_mod.COPTER_GUIDED)
+        elif what == "arm":
+            link.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        elif what == "takeoff":
+            alt = float(self.trajectory(0.0)[0][2])
+            link.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, alt)
+        elif what == "land":
+            if self.autopilot == PX4:
+                link.command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, 0)
+            else:
+                link.set_copter_mode(conn_mod.COPTER_LAND)
+        elif what == "disarm":
+            link.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
+        elif what == "hold":
+            if self.autopilot == PX4:
+                link.set_px4_mode(4, 3)
+            else:
+                link.set_copter_mode(conn_mod.COPTER_LOITER)
+
+    def _command_of(self, what: str) -> int:
+        return {
+            "mode": mavlink.MAV_CMD_DO_SET_MODE,
+            "hold": mavlink.MAV_CMD_DO_SET_MODE,
+            "arm": mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+            "disarm": mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+            "takeoff": mavlink.MAV_CMD_NAV_TAKEOFF,
+            "land": mavlink.MAV_CMD_NAV_LAND
+            if self.autopilot == PX4
+            else mavlink.MAV_CMD_DO_SET_MODE,
+        }[what]
+
+    def _check_pending(self, now: float) -> None:
+        if self.pending is None:
+            return
+        what = self.pending
+        got = self.link.acks.get(self._command_of(what))
+        if got is None:
+            if now - self.pending_at > 3.0:
+                self.say(f"no answer to {what}; retrying")
+                self.pending = None
+            return
+        result = got[0]
+        self.pending = None
+        if result != mavlink.MAV_RESULT_ACCEPTED:
+            self.message = f"{what} refused (MAV_RESULT {result})"
+            self.say(self.message)
+            if what in ("land", "disarm", "hold"):
+                return
+            return
+        setattr(self, f"_done_{what}", True)
+        if what == "mode" and self.phase == "engage":
+            self.say(f"{'OFFBOARD' if self.autopilot == PX4 else 'GUIDED'} accepted")
+        elif what == "arm" and self.phase == "engage":
+            self.say("armed")
+            if self.autopilot == ARDUPILOT and self.output != "actuator":
+                self._request("takeoff")
+            else:
+                self._engage_now(now)
+        elif what == "takeoff":
+            self.say("ArduPilot taking off in GUIDED")
+            self._awaiting_takeoff = True
+            self._engage_now(now)
+        elif what == "disarm":
+            self.say("disarmed")
+            self.phase = "done"
+        elif what == "hold":
+            self.say("the autopilot holds position; the companion stopped commanding")
+            self.phase = "stopped"
+
+    def _engage_now(self, now: float) -> None:
+        self.phase, self.engaged_at = "fly", now
+        self.engage_us = None  # the next sample starts the plan
+
+    def _is_control_mode(self, custom_mode: int) -> bool:
+        if self.autopilot == PX4:
+            return (custom_mode >> 16) & 0xFF == conn_mod.PX4_OFFBOARD_MAIN
+        return custom_mode == conn_mod.COPTER_GUIDED
+
+    def _check_mode(self, now: float) -> None:
+        hb = self.link.heartbeat if self.link else None
+        if hb is None or self.phase != "fly" or hb.at <= self.engaged_at + 1e-3:
+            return
+        if getattr(self, "_awaiting_takeoff", False):
+            return
+        if not self._is_control_mode(hb.custom_mode) or not hb.armed:
+            what = (
+                f"mode changed to {mode_name(self.autopilot, hb.custom_mode)}"
+                if hb.armed
+                else "vehicle disarmed"
+            )
+            self.phase = "stopped"
+            self.exit_code = EXIT_TAKEN
+            self.message = f"{what} by someone else: stopped commanding at once"
+
+    # ------------------------------------------------------------------ fly
+
+    def _fly(self, s: Sample, dt: float | None, now: float) -> None:
+        if getattr(self, "_awaiting_takeoff", False):
+            target = float(self.trajectory(0.0)[0][2])
+            if abs(s.state[2] - target) > 0.15:
+                self._send_idle_hover(s)
+                return
+            self._awaiting_takeoff = False
+            self.engaged_at = now
+        if self.engage_us is None:
+            self.engage_us = s.t_us
+            start = np.array([s.state[0], s.state[1], s.state[2], s.state[8]])
+            self.plan = FlightPlan(self.trajectory, start, self.opts.takeoff_s)
+            ref, rate = self.plan(0.0)
+            self.ctrl.reset(s.state, ref, rate)
+            self.say(
+                f"flying: take-off {self.plan.takeoff_s:.1f} s, then {self.trajectory.name} "
+                f"for {self.plan.duration:.1f} s (t0 = {s.t:.3f} s)"
+            )
+        if dt is None or dt <= 0.0:
+            dt = 1.0 / self.opts.rate_hz
+        tau = (s.t_us - self.engage_us) * 1e-6
+        ref, rate = self.plan(tau)
+        segment = self.plan.segment(tau)
+        wrench = np.array(self.ctrl.step(ref, s.state, dt), dtype=float)
+        internals = np.array(self.ctrl.internals, dtype=float)
+        if self.opts.inject_nan_at is not None and tau >= self.opts.inject_nan_at:
+            wrench[1] = math.nan  # test hook: a controller that produces NaN
+        msg, setpoint, saturated, fault = self._encode(s, wrench, internals)
+        persistent = self.latch.update(fault, now)
+        is_safe = fault is not None
+        if fault is not None:
+            if self.fault_reported != fault:
+                self.say(f"unsafe command ({fault}) at t = {s.t:.3f} s: sending level, hover")
+                self.fault_reported = fault
+            msg, setpoint = self._safe_message(s)
+            saturated = np.zeros(4, dtype=bool)
+        elif self.fault_reported:
+            self.say(f"command healthy again at t = {s.t:.3f} s")
+            self.fault_reported = ""
+        prev_send = self.last_send
+        self._send(msg)
+        sent = self.last_send
+        period = sent - prev_send if self.rec.t else math.nan
+        latency = sent - s.received
+        nominal = 1.0 / self.opts.rate_hz
+        missed = (not self.opts.lockstep) and (
+            (self.rec.t and period > 1.5 * nominal) or latency > nominal
+        )
+        self.saturation_events += int(bool(np.any(saturated)))
+        r = self.rec
+        r.t.append(s.t)
+        r.state.append(s.state)
+        r.reference.append(ref)
+        r.wrench.append(wrench)
+        r.setpoint.append(setpoint)
+        r.internals.append(internals)
+        r.period_s.append(period)
+        r.latency_s.append(latency)
+        r.missed.append(bool(missed))
+        r.saturated.append(saturated)
+        r.segment.append(segment)
+        r.safe.append(is_safe)
+        if persistent:
+            self._hold(f"{self.latch.reason} for {self.opts.hold_after_s:g} s")
+        elif segment == "done":
+            self._start_landing(f"{self.trajectory.name} flown")
+
+    def _encode(self, s: Sample, wrench: np.ndarray, internals: np.ndarray):
+        """-> (message, setpoint (5,), saturated (4,), fault or None)."""
+        mav, target, norm = self.link.mav, self._target(), self.norm
+        if self.output == "actuator":
+            controls, sat, ok = norm.actuator_controls(wrench)
+            fault = safety.check_command(wrench, controls, ok)
+            msg = sp.actuator_message(mav, s.t_us, controls, target)
+            return msg, controls[[3, 0, 1, 2]], sat[[3, 0, 1, 2]], fault
+        phi_d = internals[COLUMN["cmd_phi"]]
+        theta_d = internals[COLUMN["cmd_theta"]]
+        psi_d = internals[COLUMN["cmd_psi"]]
+        tilt = math.acos(max(-1.0, min(1.0, math.cos(phi_d) * math.cos(theta_d))))
+        thrust_n = wrench[0]
+        if self.climb_semantics:
+            thrust, sat_t, ok = self._climb_thrust(s, internals)
+        else:
+            thrust, sat_t, ok = norm.thrust_normalised(thrust_n)
+        saturated = np.array([sat_t, False, False, False])
+        if self.output == "attitude":
+            q = frames.attitude_quaternion(phi_d, theta_d, psi_d)
+            values = np.array([thrust, *frames.ned_euler_from_paper(phi_d, theta_d, psi_d)])
+            fault = safety.check_command(np.array([thrust_n, phi_d, theta_d, psi_d]), values, ok,
+                                         tilt)  # fmt: skip
+            return sp.attitude_message(mav, s.t_us, q, thrust, target), values, saturated, fault
+        att_ref = internals[COLUMN["att_ref_phi"] : COLUMN["att_ref_phi"] + 3]
+        rate_ref = internals[COLUMN["rate_ref_phi"] : COLUMN["rate_ref_phi"] + 3]
+        err = att_ref - s.state[6:9]
+        err[2] = math.atan2(math.sin(err[2]), math.cos(err[2]))
+        euler_rate = rate_ref + RATE_OUTPUT_GAIN * err
+        rates = frames.rates_frd_from_paper(float(s.state[6]), float(s.state[7]), euler_rate)
+        values = np.array([thrust, *rates])
+        fault = safety.check_command(np.array([thrust_n, *euler_rate]), values, ok, tilt)
+        return sp.rates_message(mav, s.t_us, rates, thrust, target), values, saturated, fault
+
+    def _climb_thrust(self, s: Sample, internals: np.ndarray) -> tuple[float, bool, bool]:
+        """ArduPilot without GUID_OPTIONS bit 3: thrust field = climb rate."""
+        vz = internals[COLUMN["vel_ref_z"]] + CLIMB_GAIN * (
+            internals[COLUMN["pos_ref_z"]] - s.state[2]
+        )
+        up = self.params.get("PILOT_SPEED_UP", 250.0) / 100.0
+        dn = self.params.get("PILOT_SPEED_DN", 150.0) / 100.0
+        raw = 0.5 + vz / (2.0 * (up if vz >= 0 else dn))
+        clipped = min(max(raw, 0.0), 1.0)
+        return clipped, clipped != raw, math.isfinite(raw)
+
+    def _safe_message(self, s: Sample | None) -> tuple[Any, np.ndarray]:
+        """Level, hover thrust (see ``safety``)."""
+        mav, target = self.link.mav, self._target()
+        state = None if s is None else s.state
+        t_us = 0 if s is None else s.t_us
+        if self.output == "actuator":
+            w = safety.safe_wrench(state, self.mass, self.gravity, self.inertia,
+                                   self.torque_max, self.thrust_max)  # fmt: skip
+            controls, _, _ = self.norm.actuator_controls(w)
+            return sp.actuator_message(mav, t_us, controls, target), controls[[3, 0, 1, 2]]
+        yaw = 0.0 if state is None else float(state[8])
+        q = frames.attitude_quaternion(0.0, 0.0, yaw)
+        thrust = 0.5 if self.climb_semantics else self.norm.thrust.hover
+        values = np.array([thrust, 0.0, 0.0, -yaw])
+        if self.output == "rates":
+            rates = np.zeros(3)
+            msg = sp.rates_message(mav, t_us, rates, thrust, target)
+            return msg, np.array([thrust, *rates])
+        return sp.attitude_message(mav, t_us, q, thrust, target), values
+
+    def _send_idle_hover(self, s: Sample) -> None:
+        msg, _ = self._safe_message(s)
+        self._send(msg)
+
+    def _idle(self, now: float, period: float) -> None:
+        """No fresh sample this time round: the stale watchdog, and keep the stream alive."""
+        if self.phase not in ("fly", "warmup", "engage"):
+            return
+        if self.watchdog.check(now):
+            if not self.stale_reported:
+                self.say(
+                    f"telemetry stale: no fresh state for {self.watchdog.silent_for(now):.2f} s; "
+                    "sending level, hover thrust"
+                )
+                self.stale_reported = True
+            if self.phase == "fly" and self.latch.update("stale telemetry", now):
+                self._hold(f"telemetry stale for {self.watchdog.silent_for(now):.2f} s")
+                return
+            if self.phase == "fly" and now - self.last_send >= period and not self.opts.lockstep:
+                msg, _ = self._safe_message(self.last_sample)
+                self._send(msg)
+        elif self.phase == "fly" and not self.latch.reason.startswith("non"):
+            self.latch.update(None, now)
+
+    def _hold(self, why: str) -> None:
+        self.say(f"persistent fault ({why}): asking the autopilot to hold position")
+        self.exit_code = EXIT_FAULT
+        self.message = f"stopped: {why}; the autopilot holds position"
+        self._request("hold")
+        ok = self.link.wait(lambda: self.pending is None or self._hold_acked(), 2.0)
+        self.phase = "stopped"
+        if not ok:
+            self.say("no answer to the hold request (link silent); stopped commanding")
+
+    def _hold_acked(self) -> bool:
+        return mavlink.MAV_CMD_DO_SET_MODE in self.link.acks
+
+    # ------------------------------------------------------------------ land
+
+    def _start_landing(self, why: str) -> None:
+        if self.phase in ("warmup", "engage", "connect"):
+            self.say(f"{why} before take-off: not engaging")
+            hb = self.link.heartbeat
+            if hb is not None and hb.armed:
+                self.link.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
+            self.phase = "done"
+            return
+        self.say(why)
+        self.phase = "land"
+        self.land_started = time.monotonic()
+        self._request("land")
+
+    def _land_step(self, s: Sample) -> None:
+        if self.opts.lockstep:
+            self._send_idle_hover(s)  # answer the sample; LAND ignores the setpoint
+        if self.pending is not None:
+            return
+        if self.decoder.landed_state == LANDED_ON_GROUND or s.state[2] < 0.02:
+            if self.on_ground_since is None:
+                self.on_ground_since = s.t_us
+            if (s.t_us - self.on_ground_since) * 1e-6 >= 0.5:
+                hb = self.link.heartbeat
+                if hb is not None and not hb.armed:
+                    self.say("landed and disarmed")
+                    self.phase = "done"
+                else:
+                    self._request("disarm")
+        else:
+            self.on_ground_since = None
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def flight_log(flight: Flight):
+    """The flight's ``runlog.FlightLog`` and its per-row segment names (``"takeoff"``,
+    ``"track"``, ``"done"``)."""
+    from .runlog import FlightLog
+
+    a = flight.rec.arrays()
+    output = flight.output if flight.output in ("actuator", "attitude", "rates") else "actuator"
+    log = FlightLog(
+        t=a["t"], state=a["state"], reference=a["reference"], wrench=a["wrench"],
+        setpoint=a["setpoint"], internals=a["internals"], period_s=a["period_s"],
+        latency_s=a["latency_s"], missed=a["missed"], saturated=a["saturated"], output=output,
+    )  # fmt: skip
+    return log, a["segment"]
+
+
+def fly(cfg: Config, opts: FlyOptions, extra: dict | None = None):
+    """Fly, then write the run folder ``opts.log_dir`` and print the summary.
+
+    Returns ``(exit code, Flight, metrics or None)``. Metrics cover the trajectory part
+    (segment ``"track"``) only; the log holds every step from engagement.
+    """
+    from .runlog import compute_metrics, format_summary, write_run
+
+    flight = Flight(cfg, opts)
+    code = flight.run()
+    metrics = None
+    if opts.log_dir is not None and flight.rec.t:
+        log, segment = flight_log(flight)
+        track = segment == "track"
+        rate = 1.0 / np.median(np.diff(log.t)) if opts.lockstep and len(log) > 1 else opts.rate_hz
+        metrics = compute_metrics(cfg, log.select(track) if track.sum() > 1 else log, rate)
+        metrics["companion"] = {
+            "exit_code": code,
+            "message": flight.message,
+            "autopilot": flight.autopilot,
+            "lockstep": opts.lockstep,
+            "trajectory": flight.trajectory.name,
+            "takeoff_s": None if flight.plan is None else flight.plan.takeoff_s,
+            "engaged_at_s": float(log.t[0]),
+            "safe_command_steps": int(np.sum(flight.rec.arrays()["safe"])),
+            "repeated_samples": flight.repeated,
+            "normalisation": None if flight.norm is None else {
+                "thrust_fs_N": flight.norm.thrust_fs,
+                "torque_fs_N_m": list(flight.norm.torque_fs),
+                "hover": flight.norm.thrust.hover,
+                "source": flight.norm.source,
+            },
+        }  # fmt: skip
+        np.save(opts.log_dir / "segment.npy", segment)
+        write_run(opts.log_dir, cfg, log, metrics, extra)
+        if not opts.quiet:
+            print(format_summary({**metrics, **(extra or {})}))
+            print(f"adrc-companion: run folder {opts.log_dir}")
+    return code, flight, metrics

@@ -1,0 +1,48 @@
+"""``--output attitude`` (and ``rates``) through the mock's PX4-like attitude/rate loops.
+
+Bound reached (lockstep, 500 Hz, paper config with its disturbances, 10 s of helix after a
+2.4 s take-off): position error against the raw helix rms ~0.027 m, max ~0.04 m; asserted
+with margin: rms < 0.04 m, max < 0.06 m.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from companion_helpers import CONFIG, companion, finish, stop
+
+pytestmark = pytest.mark.network
+
+
+def fly(mock_factory, tmp_path, output, trajectory, duration):
+    mock = mock_factory("--config", str(CONFIG), "--lockstep", "--period", "0.002",
+                        "--lockstep-timeout", "5")  # fmt: skip
+    run = tmp_path / output
+    proc = companion(
+        "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--config", str(CONFIG),
+        "--lockstep", "--output", output, "--trajectory", trajectory,
+        "--duration", str(duration), "--log", str(run),
+    )  # fmt: skip
+    seen: list[str] = []
+    try:
+        code = finish(proc, 60.0, seen)
+    finally:
+        stop(proc)
+    assert code == 0, "\n".join(seen)
+    assert "Traceback" not in "\n".join(seen)
+    return json.loads((run / "metrics.json").read_text())
+
+
+def test_attitude_output_tracks_the_helix(mock_factory, tmp_path):
+    m = fly(mock_factory, tmp_path, "attitude", "helix", 10.0)
+    assert m["output"] == "attitude"
+    assert m["rms_error_m"] < 0.04, m["rms_error_m"]
+    assert m["max_error_m"] < 0.06, m["max_error_m"]
+    assert m["saturation"]["any_pct"] < 1.0
+
+
+def test_rates_output_holds_a_hover(mock_factory, tmp_path):
+    m = fly(mock_factory, tmp_path, "rates", "hover", 4.0)
+    assert m["output"] == "rates"
+    assert m["max_error_m"] < 0.1, m["max_error_m"]

@@ -1,0 +1,37 @@
+"""``adrc-companion demo``: exits 0 in under 30 s with the run folder and offline_iae."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+from companion_helpers import companion, finish, stop
+
+pytestmark = pytest.mark.network
+
+
+def test_demo_runs_and_leaves_the_run_folder(tmp_path):
+    run = tmp_path / "demo"
+    start = time.monotonic()
+    proc = companion("demo", "--log", str(run))
+    seen: list[str] = []
+    try:
+        code = finish(proc, 60.0, seen)
+    finally:
+        stop(proc)
+    wall = time.monotonic() - start
+    text = "\n".join(seen)
+    assert code == 0, text
+    assert "Traceback" not in text
+    assert wall < 30.0, f"demo took {wall:.1f} s"
+    assert "IAE (Table 4)" in text and "offline" in text
+    metrics = json.loads((run / "metrics.json").read_text())
+    for key in ("iae", "offline_iae", "rms_error_m", "max_error_m", "loop", "saturation"):
+        assert key in metrics, key
+    for axis in ("x", "y", "z", "phi", "theta", "psi", "sum"):
+        assert metrics["offline_iae"][axis] == pytest.approx(metrics["iae"][axis], rel=1e-2)
+    for name in ("mavlink.tlog", "log.npz", "log.csv", "config.yaml", "path.png",
+                 "tracking_errors.png", "inputs.png"):  # fmt: skip
+        assert (run / name).stat().st_size > 0, name
+    assert metrics["max_error_m"] < 0.1  # the helix is tracked

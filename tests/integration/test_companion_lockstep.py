@@ -1,0 +1,105 @@
+"""Lockstep over MAVLink equals the offline replay of the same flight (the link layer's test).
+
+The companion flies the helix with the torque-level pipeline against ``sitl-mock
+--lockstep`` (separate processes, free ports); ``experiments.mirror.mirror_flight`` flies
+the same config, engagement time, plan, control period, float32 telemetry and
+normalisation round trip without MAVLink. Expected: the controller saw bit-identical
+states, the plant's positions agree within 1 mm throughout (they agree exactly), and the
+IAE within 1 % (exactly).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from companion_helpers import CONFIG, companion, finish, load_log, stop
+
+from adrc_companion.config import load_config
+from adrc_companion.experiments.mirror import mirror_flight, mirror_log
+from adrc_companion.link.setpoints import Normalisation
+from adrc_companion.runtime.runlog import compute_metrics
+from adrc_companion.trajectories import make_trajectory
+
+pytestmark = pytest.mark.network
+
+PERIOD = "0.002"
+DURATION = 8.0
+
+
+def read_truth(path):
+    with open(path) as f:
+        rows = [r for r in csv.reader(f) if r and not r[0].startswith(("#", "t_s"))]
+    return np.array(rows, dtype=float)
+
+
+def test_lockstep_flight_equals_offline(mock_factory, tmp_path):
+    mock = mock_factory(
+        "--config", str(CONFIG), "--lockstep", "--period", PERIOD, "--lockstep-timeout", "5",
+        log_dir=tmp_path / "mock",
+    )  # fmt: skip
+    run = tmp_path / "run"
+    proc = companion(
+        "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--lockstep",
+        "--rate", "500", "--duration", str(DURATION), "--log", str(run), "--config", str(CONFIG),
+    )  # fmt: skip
+    seen: list[str] = []
+    try:
+        code = finish(proc, 90.0, seen)
+    finally:
+        stop(proc)
+    assert code == 0, "\n".join(seen)
+    assert not any("Traceback" in line for line in seen)
+    mock_code, err = mock.stop()
+    assert mock_code == 0, err
+
+    log = load_log(run)
+    metrics = json.loads((run / "metrics.json").read_text())
+    segment = np.load(run / "segment.npy")
+    cfg = load_config(CONFIG)
+    n = metrics["companion"]["normalisation"]
+    norm = Normalisation.from_params(
+        {"MOCK_THR_FS": n["thrust_fs_N"], "MPC_THR_HOVER": n["hover"],
+         **{f"MOCK_TRQ_FS_{a}": v for a, v in zip("RPY", n["torque_fs_N_m"], strict=True)}},
+        cfg.nominal.mass * cfg.nominal.gravity, (2.0, 2.0, 0.5), 40.0,
+    )  # fmt: skip
+    assert norm.thrust_fs == n["thrust_fs_N"]
+    traj = make_trajectory("helix", cfg.experiments.tracking.yaw, DURATION)
+    engage_us = round(log["t"][0] * 1e6)
+    mirror = mirror_flight(cfg, traj, norm, 2000, engage_us=engage_us)
+
+    # Same rows, same sample times, same segments.
+    assert len(mirror.t) == len(log["t"])
+    np.testing.assert_array_equal(mirror.t, log["t"])
+    np.testing.assert_array_equal(mirror.segment, segment)
+    # The controller saw the same states (float32 telemetry decoded the same way) ...
+    np.testing.assert_array_equal(mirror.observed, log["state"])
+    np.testing.assert_array_equal(mirror.wrench, log["wrench"])
+    # ... and the mock's plant flew where the offline plant flew: within 1 mm throughout.
+    truth = read_truth(tmp_path / "mock" / "truth.csv")
+    times = np.round(truth[:, 0] * 1e6).astype(int)
+    index = {t: i for i, t in enumerate(times)}
+    rows = [index[round(t * 1e6)] for t in mirror.t]
+    gap = np.abs(truth[rows, 1:4] - mirror.truth[:, :3]).max()
+    assert gap < 1e-3, f"positions differ by up to {gap} m"
+    assert gap == 0.0  # in fact bit for bit (lockstep, float32 on the wire both ways)
+    # The IAE within 1 % (in fact equal).
+    track = mirror.segment == "track"
+    offline = compute_metrics(cfg, mirror_log(mirror).select(track), 500.0)["iae"]
+    for axis, value in metrics["iae"].items():
+        assert value == pytest.approx(offline[axis], rel=1e-2), axis
+    assert metrics["iae"]["sum"] == pytest.approx(offline["sum"], rel=1e-12)
+    # Why an offline run on float64 states is *not* within 1 mm: ODOMETRY is float32, and
+    # the ISTD's and ESOs' fractional powers amplify its rounding (the attitude TD's
+    # acceleration differs from the second step on); the paths drift apart by centimetres
+    # over seconds. The offline run must see float32-rounded states to match.
+    exact = mirror_flight(cfg, traj, norm, 2000, engage_us=engage_us, telemetry="exact")
+    k = min(len(exact.t), len(mirror.t))
+    drift = np.abs(exact.truth[:k, :3] - mirror.truth[:k, :3]).max()
+    assert 1e-6 < drift < 0.2, drift
+    # The run folder.
+    for name in ("mavlink.tlog", "log.npz", "log.csv", "metrics.json", "config.yaml"):
+        assert (run / name).stat().st_size > 0, name
+    assert metrics["loop"]["rate_hz"] == pytest.approx(500.0)

@@ -1,0 +1,184 @@
+"""Each safety case driven for real: separate processes, free ports, bounded waits.
+
+The mock runs in real time (PX4 flavour, 4 ms exchanges) unless a case needs lockstep; the
+companion flies ``hover`` at 250 Hz. A second pymavlink client on the mock's ground-station
+link watches (and, for the mode case, takes over).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from companion_helpers import CONFIG, companion, finish, stop, wait_line
+from gcs_client import Gcs
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+pytestmark = pytest.mark.network
+
+POSCTL = 3 << 16
+
+
+def px4_mode(hb) -> tuple[int, int]:
+    return (hb.custom_mode >> 16) & 0xFF, (hb.custom_mode >> 24) & 0xFF
+
+
+def start(mock_factory, tmp_path, *fly_args, lockstep=False):
+    extra = ["--lockstep", "--lockstep-timeout", "1"] if lockstep else []
+    mock = mock_factory("--config", str(CONFIG), *extra)
+    run = tmp_path / "run"
+    args = ["fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--config", str(CONFIG),
+            "--trajectory", "hover", "--takeoff", "1.5", "--rate", "250", "--log", str(run),
+            *(["--lockstep"] if lockstep else []), *fly_args]  # fmt: skip
+    proc = companion(*args)
+    return mock, proc, run
+
+
+def flying(proc, seen, timeout=30.0):
+    line = wait_line(proc, "flying:", timeout, seen)
+    assert line is not None, "\n".join(seen)
+
+
+def test_sigint_lands_disarms_flushes_and_exits_0(mock_factory, tmp_path):
+    _mock, proc, run = start(mock_factory, tmp_path, "--duration", "30")
+    seen: list[str] = []
+    try:
+        flying(proc, seen)
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGINT)
+        code = finish(proc, 40.0, seen)
+    finally:
+        stop(proc)
+    text = "\n".join(seen)
+    assert code == 0, text
+    assert "SIGINT: landing" in text and "disarmed" in text, text
+    assert "Traceback" not in text
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["companion"]["exit_code"] == 0
+    assert (run / "mavlink.tlog").stat().st_size > 0
+
+
+def test_kill9_leaves_the_offboard_loss_failsafe_to_act(mock_factory, tmp_path):
+    mock, proc, _ = start(mock_factory, tmp_path, "--duration", "30")
+    gcs = Gcs(mock.gcs_port)
+    seen: list[str] = []
+    try:
+        flying(proc, seen)
+        time.sleep(1.5)
+        hb = gcs.latest("HEARTBEAT", 3.0)
+        assert hb is not None and px4_mode(hb)[0] == 6  # OFFBOARD while the companion flies
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+        text = gcs.recv("STATUSTEXT", 6.0, lambda m: "offboard lost" in m.text)
+        assert text is not None, "no offboard-loss failsafe"
+        hb = gcs.latest("HEARTBEAT", 3.0)
+        assert hb is not None and px4_mode(hb)[0] != 6
+    finally:
+        gcs.close()
+        stop(proc)
+
+
+def test_mode_change_by_a_ground_station_stops_commanding(mock_factory, tmp_path):
+    mock, proc, _ = start(mock_factory, tmp_path, "--duration", "30")
+    gcs = Gcs(mock.gcs_port)
+    seen: list[str] = []
+    try:
+        flying(proc, seen)
+        time.sleep(1.5)
+        assert gcs.heartbeat() is not None
+        assert gcs.set_px4_mode(POSCTL) == mavlink.MAV_RESULT_ACCEPTED
+        t0 = time.monotonic()
+        # "At once": the companion reports the takeover (and stops sending) within a second;
+        # writing the run folder afterwards may take longer on a loaded machine.
+        line = wait_line(proc, "mode changed to POSCTL by someone else", 5.0, seen)
+        took = time.monotonic() - t0
+        assert line is not None, "\n".join(seen)
+        assert took < 1.0
+        code = finish(proc, 10.0, seen)
+        assert code == 3, "\n".join(seen)
+        # The companion does not fight it: the vehicle stays in POSCTL.
+        time.sleep(1.0)
+        hb = gcs.latest("HEARTBEAT", 3.0)
+        assert hb is not None and px4_mode(hb) == (3, 0)
+    finally:
+        gcs.close()
+        stop(proc)
+
+
+def test_stale_telemetry_safe_command_then_resume(mock_factory, tmp_path):
+    mock, proc, _run = start(mock_factory, tmp_path, "--duration", "3", "--hold-after", "5")
+    seen: list[str] = []
+    try:
+        flying(proc, seen)
+        time.sleep(1.0)
+        os.kill(mock.proc.pid, signal.SIGSTOP)  # the mock goes silent
+        try:
+            assert wait_line(proc, "telemetry stale", 5.0, seen) is not None, "\n".join(seen)
+        finally:
+            os.kill(mock.proc.pid, signal.SIGCONT)
+        assert wait_line(proc, "telemetry back", 5.0, seen) is not None, "\n".join(seen)
+        code = finish(proc, 40.0, seen)
+    finally:
+        stop(proc)
+    text = "\n".join(seen)
+    assert code == 0, text
+    assert "Traceback" not in text
+
+
+def test_persistent_stale_telemetry_asks_to_hold(mock_factory, tmp_path):
+    mock, proc, _ = start(mock_factory, tmp_path, "--duration", "30", "--hold-after", "0.5")
+    gcs = Gcs(mock.gcs_port)
+    seen: list[str] = []
+    try:
+        flying(proc, seen)
+        time.sleep(1.0)
+        os.kill(mock.proc.pid, signal.SIGSTOP)
+        try:
+            assert wait_line(proc, "asking the autopilot to hold", 5.0, seen) is not None
+        finally:
+            time.sleep(0.3)
+            os.kill(mock.proc.pid, signal.SIGCONT)
+        code = finish(proc, 10.0, seen)
+        text = "\n".join(seen)
+        assert code == 4, text
+        assert "Traceback" not in text
+        hb = gcs.recv("HEARTBEAT", 5.0, lambda m: px4_mode(m) == (4, 3))
+        assert hb is not None, "vehicle not in AUTO.LOITER"
+    finally:
+        gcs.close()
+        stop(proc)
+
+
+def test_nan_in_the_controller_output_is_never_sent(mock_factory, tmp_path):
+    mock_dir = tmp_path / "mock"
+    mock = mock_factory("--config", str(CONFIG), "--lockstep", "--lockstep-timeout", "1",
+                        log_dir=mock_dir)  # fmt: skip
+    run = tmp_path / "run"
+    proc = companion(
+        "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--config", str(CONFIG),
+        "--trajectory", "hover", "--takeoff", "1.5", "--lockstep", "--log", str(run),
+        "--inject-nan-at", "2.0", "--hold-after", "0.5", "--duration", "30",
+    )  # fmt: skip
+    gcs = Gcs(mock.gcs_port)
+    seen: list[str] = []
+    try:
+        code = finish(proc, 60.0, seen)
+        text = "\n".join(seen)
+        assert code == 4, text
+        assert "unsafe command (non-finite controller output)" in text, text
+        assert "asking the autopilot to hold" in text
+        hb = gcs.recv("HEARTBEAT", 5.0, lambda m: px4_mode(m) == (4, 3))
+        assert hb is not None, "vehicle not in AUTO.LOITER"
+    finally:
+        gcs.close()
+        stop(proc)
+    mock.stop()
+    truth = np.loadtxt(mock_dir / "truth.csv", delimiter=",", comments=("#", "t_s"))
+    assert np.all(np.isfinite(truth))  # no NaN ever reached the vehicle
+    with np.load(run / "log.npz") as z:
+        assert np.isnan(z["wrench"]).any()  # the controller did produce NaN
+        assert np.all(np.isfinite(z["setpoint"]))  # ... and only finite setpoints went out
