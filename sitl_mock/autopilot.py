@@ -25,6 +25,9 @@ from .onboard import (
 from .params import ParamTable
 from .setpoints import ActuatorSetpoint, AttitudeSetpoint, Setpoint
 
+#: How far (m) the height target of a GUIDED climb rate may run from the vehicle.
+CLIMB_LEASH_M = 1.0
+
 
 def denormalise(controls: np.ndarray, params: ParamTable) -> np.ndarray:
     """Plant wrench (FLU) of actuator controls [roll, pitch, yaw in -1..1, throttle 0..1].
@@ -81,6 +84,7 @@ class Autopilot:
         self.attitude = AttitudeControl(attitude)
         self.position = PositionControl(position)
         self._thrust = 0.0
+        self._climb_target: float | None = None  # NED z (m) a climb-rate setpoint integrates
         self.configure()
 
     def configure(self) -> None:
@@ -96,6 +100,7 @@ class Autopilot:
         self.rate.reset()
         self.position.reset()
         self._thrust = 0.0
+        self._climb_target = None
 
     def wrench(self, sp: Setpoint | None, ned: NedState, landed: bool, dt: float) -> np.ndarray:
         """Plant wrench [u_T (N), tau (N m) x3] in FLU for setpoint ``sp`` (None: motors off)."""
@@ -103,8 +108,10 @@ class Autopilot:
             self.reset()
             return np.zeros(4)
         if isinstance(sp, ActuatorSetpoint):
+            self._climb_target = None
             return denormalise(sp.controls, self.params)
         if isinstance(sp, PositionSetpoint):
+            self._climb_target = None
             q_sp, thrust = self.position.step(sp, ned.position, ned.velocity, ned.euler[2], dt)
             rate_sp = self.attitude.step(ned.q, q_sp, sp.yaw_rate)
         else:
@@ -122,8 +129,34 @@ class Autopilot:
         else:
             rate_sp = rates
         if sp.climb_rate is not None:
-            climb = PositionSetpoint(velocity=np.array([np.nan, np.nan, -sp.climb_rate]))
-            _, vertical = self.position.step(climb, ned.position, ned.velocity, ned.euler[2], dt)
-            tilt = math.cos(ned.euler[0]) * math.cos(ned.euler[1])
-            return rate_sp, min(vertical / max(tilt, 0.3), 1.0)
-        return rate_sp, self._thrust if sp.thrust is None else sp.thrust
+            return rate_sp, self._climb(sp.climb_rate, ned, dt)
+        self._climb_target = None
+        if sp.thrust is None:
+            return rate_sp, self._thrust
+        if self.params.flavour == "ardupilot" and self.params["ATC_ANGLE_BOOST"]:
+            return rate_sp, angle_boost(sp.thrust, ned.euler[0], ned.euler[1])
+        return rate_sp, sp.thrust
+
+    def _climb(self, climb_rate: float, ned: NedState, dt: float) -> float:
+        """ArduCopter's GUIDED climb rate (AC_PosControl::set_pos_target_z_from_climb_rate_cm):
+        the rate moves a height target (kept within CLIMB_LEASH_M of the vehicle) that the
+        height loop holds with the rate as feedforward, so 0.5 holds a height without drift."""
+        z = float(ned.position[2])
+        target = z if self._climb_target is None else self._climb_target - climb_rate * dt
+        target = min(max(target, z - CLIMB_LEASH_M), z + CLIMB_LEASH_M)
+        self._climb_target = target
+        sp = PositionSetpoint(
+            position=np.array([np.nan, np.nan, target]),
+            velocity=np.array([np.nan, np.nan, -climb_rate]),
+        )
+        _, vertical = self.position.step(sp, ned.position, ned.velocity, ned.euler[2], dt)
+        if self.params["ATC_ANGLE_BOOST"]:
+            return angle_boost(vertical, ned.euler[0], ned.euler[1])
+        return vertical
+
+
+def angle_boost(thrust: float, roll: float, pitch: float) -> float:
+    """ArduCopter's angle boost (AC_AttitudeControl_Multi::get_throttle_boosted) of a GUIDED
+    thrust: ``thrust * min(10 c, 1) / max(c, 0.1)`` with ``c = cos roll cos pitch``, at most 1."""
+    c = math.cos(roll) * math.cos(pitch)
+    return min(thrust * min(max(10.0 * c, 0.0), 1.0) / max(c, 0.1), 1.0)

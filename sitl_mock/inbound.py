@@ -64,8 +64,9 @@ def attitude_target(msg: Any, params: ParamTable) -> tuple[AttitudeSetpoint, int
 
 
 def _climb_rate(thrust: float, params: ParamTable) -> float:
-    """ArduCopter: 0.5 holds height, 1 climbs at PILOT_SPEED_UP, 0 sinks at PILOT_SPEED_DN (m/s)."""
-    speed = params["PILOT_SPEED_UP"] if thrust >= 0.5 else params["PILOT_SPEED_DN"]
+    """ArduCopter (GCS_Mavlink.cpp): 0.5 holds height, 1 climbs at WPNAV_SPEED_UP, 0 sinks at
+    WPNAV_SPEED_DN (m/s up)."""
+    speed = params["WPNAV_SPEED_UP"] if thrust >= 0.5 else params["WPNAV_SPEED_DN"]
     return (thrust - 0.5) * 2.0 * speed / 100.0
 
 

@@ -94,8 +94,14 @@ def _specs(mass: float, gravity: float, thrust_full_scale: float) -> list[ParamS
 ARDUPILOT_EXTRA = [
     ParamSpec("GUID_OPTIONS", INT, 0, 0, 65535, "bit 3 (8): SET_ATTITUDE_TARGET thrust is thrust"),
     ParamSpec("GUID_TIMEOUT", FLOAT, 3.0, 0.1, 5.0, "s before a stale guided setpoint is dropped"),
-    ParamSpec("PILOT_SPEED_UP", FLOAT, 250.0, 50.0, 500.0, "cm/s climb rate at thrust 1"),
-    ParamSpec("PILOT_SPEED_DN", FLOAT, 150.0, 0.0, 500.0, "cm/s descent rate at thrust 0"),
+    ParamSpec("WPNAV_SPEED_UP", FLOAT, 250.0, 10.0, 1000.0, "cm/s climb rate at thrust 1"),
+    ParamSpec("WPNAV_SPEED_DN", FLOAT, 150.0, 10.0, 500.0, "cm/s descent rate at thrust 0"),
+    ParamSpec("ATC_ANGLE_BOOST", INT, 1, 0, 1, "1: GUIDED thrust is divided by cos(tilt)"),
+    # ArduCopter's pilot speeds (its defaults; 0 = PILOT_SPEED_UP): RC modes only, which the
+    # mock has not. Present so a client that wrongly scales GUIDED climb rates by them sees
+    # the real values.
+    ParamSpec("PILOT_SPEED_UP", FLOAT, 250.0, 50.0, 500.0, "cm/s pilot climb rate (unused)"),
+    ParamSpec("PILOT_SPEED_DN", FLOAT, 0.0, 0.0, 500.0, "cm/s pilot descent rate (unused)"),
 ]
 
 

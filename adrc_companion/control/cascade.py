@@ -37,7 +37,10 @@ STATE_SIZE = 46
 
 (N_MASS, N_G, N_JX, N_JY, N_JZ, N_TMIN, N_TMAX, N_TQX, N_TQY, N_TQZ) = range(10)
 N_TILT, N_VZMIN, N_COMP_G, N_VEL_MEAS = 10, 11, 12, 13
-N_NOMINAL = 14
+#: Nonzero: the autopilot closes the vertical loop (ArduCopter's climb-rate thrust); see
+#: ``external_vertical``.
+N_EXT_VERT = 14
+N_NOMINAL = 15
 
 #: Names of the ``internals`` columns, written every step (units as their blocks').
 INTERNALS = (
@@ -86,9 +89,11 @@ def nominal_vector(
     vz_min: float,
     compensate_gravity: bool,
     measured_velocity: bool,
+    external_vertical: bool = False,
 ) -> np.ndarray:
     """Pack the controller's nominal model and limits for the kernel."""
     v = np.zeros(N_NOMINAL)
+    v[N_EXT_VERT] = external_vertical
     v[N_MASS], v[N_G] = mass, gravity
     v[N_JX : N_JZ + 1] = inertia
     v[N_TMIN], v[N_TMAX] = thrust_range
@@ -96,6 +101,23 @@ def nominal_vector(
     v[N_TILT], v[N_VZMIN] = tilt_max, vz_min
     v[N_COMP_G], v[N_VEL_MEAS] = compensate_gravity, measured_velocity
     return v
+
+
+def external_vertical(spec: CascadeSpec) -> CascadeSpec:
+    """``spec`` for a vehicle whose autopilot closes the vertical loop itself.
+
+    ArduCopter's SET_ATTITUDE_TARGET without GUID_OPTIONS bit 3 takes a climb rate, not a
+    thrust: the thrust the cascade computes is never applied. Left alone, the z ESO sees an
+    input that does nothing, the z law drives ``V_z`` down to ``vz_min`` (instead of g) and
+    the decoupling (Eq. 14) divides the horizontal accelerations by it: the tilt command sits
+    at ``tilt_max``. With this flag ``V_z = g + `` the reference's vertical acceleration
+    (what the autopilot's height loop produces while it tracks the climb rate), so the tilt,
+    the thrust ``u_T = m |V|`` and the position ESOs' known input match what the vehicle does;
+    the z ESO and law still run (logged) but do not act.
+    """
+    nominal = spec.nominal.copy()
+    nominal[N_EXT_VERT] = 1.0
+    return dataclasses.replace(spec, nominal=nominal)
 
 
 def block_params(values: np.ndarray, size: int) -> np.ndarray:
@@ -138,7 +160,13 @@ def cascade_batch(kinds, tdp, esop, lawp, nom, cstate, ref, meas, dt, wrench, in
             out[j], out[3 + j], out[6 + j] = s[POS_TD + 2 * j], s[POS_TD + 2 * j + 1], acc_ref
             out[9 + j], out[12 + j], out[15 + j], out[18 + j] = s[o], s[o + 1], s[o + 2], s[o + 3]
             out[21 + j] = sigma
-        out[26] += g_comp
+        if nom[N_EXT_VERT] != 0.0:
+            # The autopilot holds the height (its own loop on a climb rate): the thrust it
+            # applies produces the reference's vertical acceleration, so the tilt (and the
+            # thrust the position ESOs assume) follow from that, not from the z law.
+            out[26] = out[8] + g
+        else:
+            out[26] += g_comp
         u_t, phi_d, theta_d, tilt_limited = thrust_and_attitude(
             out[24], out[25], out[26], psi, mass, nom[N_VZMIN], nom[N_TILT]
         )

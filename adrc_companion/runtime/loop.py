@@ -40,7 +40,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from .. import frames
 from ..config import Config
 from ..control.baselines import CONTROLLERS
-from ..control.cascade import COLUMN, INTERNALS, CascadeController
+from ..control.cascade import COLUMN, INTERNALS, CascadeController, external_vertical
 from ..link import connection as conn_mod
 from ..link import setpoints as sp
 from ..link.connection import ARDUPILOT, PX4, Link, LinkError, mode_name
@@ -53,13 +53,25 @@ WARMUP_S = 1.1
 #: Gain (1/s) of the attitude error in the ``rates`` output and of the altitude error in
 #: ArduPilot's climb-rate thrust.
 RATE_OUTPUT_GAIN, CLIMB_GAIN = 6.0, 1.0
+#: ArduPilot's GUIDED take-off must reach the height within this many seconds of data time
+#: plus height / TAKEOFF_MIN_SPEED (m/s), else the companion lands.
+TAKEOFF_TIMEOUT_S, TAKEOFF_MIN_SPEED = 10.0, 0.25
 #: Ground-station-visible EXTENDED_SYS_STATE.landed_state value for "on ground".
 LANDED_ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
 EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TAKEN, EXIT_FAULT = 0, 1, 2, 3, 4
 
 PARAMS_PX4 = ["MPC_THR_HOVER", "COM_OF_LOSS_T", "MOCK_THR_FS"]
 PARAMS_MOCK = ["MOCK_TRQ_FS_R", "MOCK_TRQ_FS_P", "MOCK_TRQ_FS_Y"]
-PARAMS_ARDUPILOT = ["MOT_THST_HOVER", "GUID_OPTIONS", "PILOT_SPEED_UP", "PILOT_SPEED_DN"]
+#: ArduCopter's: the climb-rate thrust scales with WPNAV_SPEED_UP/DN (not PILOT_SPEED_*:
+#: GCS_Mavlink.cpp uses wp_nav's default speeds); with GUID_OPTIONS bit 3 the thrust gets
+#: ArduCopter's angle boost (ATC_ANGLE_BOOST) on top.
+PARAMS_ARDUPILOT = [
+    "MOT_THST_HOVER", "GUID_OPTIONS", "WPNAV_SPEED_UP", "WPNAV_SPEED_DN", "ATC_ANGLE_BOOST",
+]  # fmt: skip
+#: ArduCopter's defaults (cm/s) when WPNAV_SPEED_UP/DN cannot be read.
+WPNAV_SPEED_DEFAULTS = {"WPNAV_SPEED_UP": 250.0, "WPNAV_SPEED_DN": 150.0}
+#: GUID_OPTIONS bit: SET_ATTITUDE_TARGET.thrust is a thrust, not a climb rate.
+GUID_THRUST = 8
 
 
 @dataclass
@@ -163,6 +175,8 @@ class Flight:
         self.norm: sp.Normalisation | None = None
         self.params: dict[str, float] = {}
         self.climb_semantics = False
+        self.angle_boost = False
+        self._takeoff_since_us: int | None = None
         self.plan: FlightPlan | None = None
         self.engage_us: int | None = None
         self.prev_us: int | None = None
@@ -219,7 +233,7 @@ class Flight:
         self.autopilot = kind
         link.request_message(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         names = PARAMS_PX4 + PARAMS_MOCK if kind == PX4 else PARAMS_ARDUPILOT + PARAMS_MOCK
-        self.params = link.read_params(names[:3] if kind == PX4 else names[:4], timeout=3.0)
+        self.params = link.read_params(names[:3] if kind == PX4 else names[:5], timeout=3.0)
         if "MOCK_THR_FS" in self.params or kind == ARDUPILOT:
             self.params.update(link.read_params(names, timeout=2.0))
         link.wait(lambda: link.autopilot_version is not None, 1.0)
@@ -269,16 +283,58 @@ class Flight:
                 EXIT_USAGE,
             )
         if self.autopilot == ARDUPILOT and self.output != "actuator":
-            guid = int(self.params.get("GUID_OPTIONS", 0))
-            self.climb_semantics = not guid & 8
-            if self.climb_semantics:
-                self.say(
-                    "ArduPilot GUID_OPTIONS bit 3 is clear: SET_ATTITUDE_TARGET.thrust is a "
-                    "climb rate; sending 0.5 + climb / (2 PILOT_SPEED_UP|DN) "
-                    "(set GUID_OPTIONS |= 8 to send thrust)"
-                )
-            else:
-                self.say("ArduPilot GUID_OPTIONS bit 3 set: sending normalised thrust")
+            self._choose_thrust_semantics()
+
+    def _choose_thrust_semantics(self) -> None:
+        """ArduCopter: GUID_OPTIONS bit 3 decides what SET_ATTITUDE_TARGET.thrust means."""
+        if "GUID_OPTIONS" not in self.params:
+            self.say("GUID_OPTIONS unreadable: assuming ArduCopter's default 0 (climb rate)")
+        guid = int(self.params.get("GUID_OPTIONS", 0))
+        self.climb_semantics = not guid & GUID_THRUST
+        if self.climb_semantics:
+            up, dn = (self._wpnav_speed(n) for n in WPNAV_SPEED_DEFAULTS)
+            self.say(
+                f"ArduPilot GUID_OPTIONS = {guid} (bit 3 clear): SET_ATTITUDE_TARGET.thrust is "
+                f"a climb rate; sending 0.5 + v_z / (2 x {up:g} m/s WPNAV_SPEED_UP | {dn:g} m/s "
+                "WPNAV_SPEED_DN), v_z from the position TD + "
+                f"{CLIMB_GAIN:g}/s x height error; the autopilot holds the height, the cascade "
+                "plans its tilt for the reference's vertical acceleration "
+                "(set GUID_OPTIONS |= 8 to send thrust)"
+            )
+            # The thrust the cascade computes is never applied: tell it the vertical loop is
+            # the autopilot's (else its z loop winds the thrust down and the tilt saturates).
+            self.ctrl = CascadeController(external_vertical(self.ctrl.spec))
+            self.ctrl.reset(np.zeros(12), np.zeros(4))
+        else:
+            self.angle_boost = self.params.get("ATC_ANGLE_BOOST", 1.0) != 0.0
+            boost = (
+                "ATC_ANGLE_BOOST on: thrust x cos(tilt), ArduCopter divides by it"
+                if self.angle_boost
+                else "ATC_ANGLE_BOOST off"
+            )
+            self.say(
+                f"ArduPilot GUID_OPTIONS = {guid} (bit 3 set): SET_ATTITUDE_TARGET.thrust is "
+                f"a thrust; sending normalised thrust ({boost})"
+            )
+
+    def thrust_field(self) -> dict | None:
+        """ArduPilot: what SET_ATTITUDE_TARGET.thrust carried (for metrics.json), else None."""
+        if self.autopilot != ARDUPILOT or self.output == "actuator":
+            return None
+        guid = self.params.get("GUID_OPTIONS")
+        return {
+            "guid_options": None if guid is None else int(guid),
+            "meaning": "climb_rate" if self.climb_semantics else "thrust",
+            "wpnav_speed_up_dn_m_s": [self._wpnav_speed(n) for n in WPNAV_SPEED_DEFAULTS],
+            "angle_boost_compensated": self.angle_boost,
+        }
+
+    def _wpnav_speed(self, name: str) -> float:
+        """WPNAV_SPEED_UP/DN in m/s (ArduCopter's default if unreadable or not positive)."""
+        value = self.params.get(name, WPNAV_SPEED_DEFAULTS[name])
+        if not (math.isfinite(value) and value > 0.0):
+            value = WPNAV_SPEED_DEFAULTS[name]
+        return value / 100.0
 
     def _request_streams(self) -> None:
         link, o = self.link, self.opts
@@ -395,7 +451,7 @@ class Flight:
             self._engage_step(s)
             if self.phase == "fly":
                 self._fly(s, dt, now)
-            else:
+            elif not self._autopilot_takes_off():
                 self._send_idle(s)
         elif self.phase == "fly":
             self._fly(s, dt, now)
@@ -423,6 +479,19 @@ class Flight:
     def _send_idle(self, s: Sample) -> None:
         self._send(self._idle_message(s))
 
+    def _autopilot_takes_off(self) -> bool:
+        """ArduCopter's own GUIDED take-off is requested or running. Any SET_ATTITUDE_TARGET
+        would end it (ModeGuided::set_angle switches GUIDED to its angle sub-mode; on the
+        ground with no climb it spools down), so in real time the companion stays silent
+        until the height is reached. In lockstep the mock needs every sample answered (its
+        take-off ignores setpoints)."""
+        return (
+            self.autopilot == ARDUPILOT
+            and self.output != "actuator"
+            and not self.opts.lockstep
+            and (self.pending == "takeoff" or getattr(self, "_awaiting_takeoff", False))
+        )
+
     # ------------------------------------------------------------------ engage
 
     def _engage_step(self, s: Sample) -> None:
@@ -438,6 +507,16 @@ class Flight:
             self._request("mode")
         elif not armed and self.pending_ok("arm"):
             self._request("arm")
+        elif armed and getattr(self, "_done_arm", False) and self._needs_takeoff():
+            self._request("takeoff")  # the first NAV_TAKEOFF went unanswered: again
+
+    def _needs_takeoff(self) -> bool:
+        """ArduPilot (attitude/rates output): NAV_TAKEOFF not yet accepted."""
+        return (
+            self.autopilot == ARDUPILOT
+            and self.output != "actuator"
+            and not getattr(self, "_done_takeoff", False)
+        )
 
     def pending_ok(self, what: str) -> bool:
         done = getattr(self, f"_done_{what}", False)
@@ -551,7 +630,20 @@ class Flight:
         if getattr(self, "_awaiting_takeoff", False):
             target = float(self.trajectory(0.0)[0][2])
             if abs(s.state[2] - target) > 0.15:
-                self._send_idle_hover(s)
+                if self._takeoff_since_us is None:
+                    self._takeoff_since_us = s.t_us
+                limit = TAKEOFF_TIMEOUT_S + abs(target) / TAKEOFF_MIN_SPEED
+                if (s.t_us - self._takeoff_since_us) * 1e-6 > limit:
+                    self._awaiting_takeoff = False
+                    self.exit_code = EXIT_REFUSED
+                    self.message = (
+                        f"the autopilot's take-off did not reach {target:g} m in {limit:g} s "
+                        f"(at {s.state[2]:.2f} m): landed instead"
+                    )
+                    self._start_landing("take-off did not reach its height: landing")
+                    return
+                if not self._autopilot_takes_off():
+                    self._send_idle_hover(s)
                 return
             self._awaiting_takeoff = False
             self.engaged_at = now
@@ -631,6 +723,10 @@ class Flight:
             thrust, sat_t, ok = self._climb_thrust(s, internals)
         else:
             thrust, sat_t, ok = norm.thrust_normalised(thrust_n)
+            if self.angle_boost:
+                # ArduCopter multiplies the normalised thrust by 1 / (cos roll cos pitch) of
+                # the current attitude (AC_AttitudeControl_Multi::get_throttle_boosted).
+                thrust *= math.cos(float(s.state[6])) * math.cos(float(s.state[7]))
         saturated = np.array([sat_t, False, False, False])
         if self.output == "attitude":
             q = frames.attitude_quaternion(phi_d, theta_d, psi_d)
@@ -649,13 +745,13 @@ class Flight:
         return sp.rates_message(mav, s.t_us, rates, thrust, target), values, saturated, fault
 
     def _climb_thrust(self, s: Sample, internals: np.ndarray) -> tuple[float, bool, bool]:
-        """ArduPilot without GUID_OPTIONS bit 3: thrust field = climb rate."""
+        """ArduPilot without GUID_OPTIONS bit 3: thrust field = climb rate (ArduCopter's
+        ``(thrust - 0.5) * 2 * WPNAV_SPEED_UP`` above 0.5, ``WPNAV_SPEED_DN`` below)."""
         vz = internals[COLUMN["vel_ref_z"]] + CLIMB_GAIN * (
             internals[COLUMN["pos_ref_z"]] - s.state[2]
         )
-        up = self.params.get("PILOT_SPEED_UP", 250.0) / 100.0
-        dn = self.params.get("PILOT_SPEED_DN", 150.0) / 100.0
-        raw = 0.5 + vz / (2.0 * (up if vz >= 0 else dn))
+        speed = self._wpnav_speed("WPNAV_SPEED_UP" if vz >= 0 else "WPNAV_SPEED_DN")
+        raw = 0.5 + vz / (2.0 * speed)
         clipped = min(max(raw, 0.0), 1.0)
         return clipped, clipped != raw, math.isfinite(raw)
 
@@ -697,7 +793,12 @@ class Flight:
             if self.phase == "fly" and self.latch.update("stale telemetry", now):
                 self._hold(f"telemetry stale for {self.watchdog.silent_for(now):.2f} s")
                 return
-            if self.phase == "fly" and now - self.last_send >= period and not self.opts.lockstep:
+            if (
+                self.phase == "fly"
+                and now - self.last_send >= period
+                and not self.opts.lockstep
+                and not self._autopilot_takes_off()
+            ):
                 msg, _ = self._safe_message(self.last_sample)
                 self._send(msg)
         elif self.phase == "fly" and not self.latch.reason.startswith("non"):
@@ -794,6 +895,7 @@ def fly(cfg: Config, opts: FlyOptions, extra: dict | None = None):
             "engaged_at_s": float(log.t[0]),
             "safe_command_steps": int(np.sum(flight.rec.arrays()["safe"])),
             "repeated_samples": flight.repeated,
+            "thrust_field": flight.thrust_field(),
             "normalisation": None if flight.norm is None else {
                 "thrust_fs_N": flight.norm.thrust_fs,
                 "torque_fs_N_m": list(flight.norm.torque_fs),

@@ -17,7 +17,13 @@ import pytest
 
 from adrc_companion.config import load_config
 from adrc_companion.control.baselines import CONTROLLERS
-from adrc_companion.control.cascade import COLUMN, INTERNALS, N_INTERNALS, CascadeController
+from adrc_companion.control.cascade import (
+    COLUMN,
+    INTERNALS,
+    N_INTERNALS,
+    CascadeController,
+    external_vertical,
+)
 from sitl_mock.plant import QuadrotorPlant
 
 DT = 1e-3
@@ -123,3 +129,34 @@ def test_adrc_recovers_hover_after_a_velocity_kick():
     assert err.max() <= 0.1
     assert err[3000:].max() <= 1.5e-2
     assert err[:500].max() > 5e-3  # the kick did move it
+
+
+@pytest.mark.parametrize("name", ["Proposed", "ADRC"])
+def test_external_vertical_keeps_thrust_and_tilt_when_the_thrust_is_not_applied(name):
+    """ArduCopter's climb-rate thrust: the cascade's thrust is never applied, the height is
+    the autopilot's. A vehicle hanging still 0.1 m below the reference for 2 s: plain, the z
+    loop winds the thrust to a limit; with ``external_vertical`` V = (0, 0, g), u_T = m g and
+    the attitude command stays level (all exactly)."""
+    state = START.copy()
+    state[2] = REF[2] - 0.1
+    m_g = CFG.nominal.mass * CFG.nominal.gravity
+    lim = CFG.controllers.limits
+    for spec, wound in (
+        (CONTROLLERS[name](CFG), True),
+        (external_vertical(CONTROLLERS[name](CFG)), False),
+    ):
+        ctrl = CascadeController(spec)
+        ctrl.reset(state, REF)
+        for _ in range(2000):
+            u_t = ctrl.step(REF, state, DT)[0]
+        col = ctrl.internals
+        if wound:
+            assert u_t in (lim.thrust_min, lim.thrust_max)
+            continue
+        assert u_t == pytest.approx(m_g, rel=1e-12)
+        np.testing.assert_allclose(
+            col[[COLUMN[f"v_{a}"] for a in "xyz"]], [0.0, 0.0, CFG.nominal.gravity], atol=1e-12
+        )
+        np.testing.assert_allclose(
+            col[[COLUMN[c] for c in ("cmd_phi", "cmd_theta")]], 0.0, atol=1e-12
+        )

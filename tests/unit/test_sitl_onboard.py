@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -138,3 +140,68 @@ def test_params_bytewise_and_ranges():
         and ardu.lookup("MOT_THST_HOVER")
     )
     assert ardu.encode(ardu.lookup("SYSID_THISMAV")[1]) == 1.0  # C cast
+
+
+class _AttitudeTarget:
+    """A decoded SET_ATTITUDE_TARGET stand-in for ``inbound.attitude_target``."""
+
+    type_mask = 0b111  # body rates ignored
+    body_roll_rate = body_pitch_rate = body_yaw_rate = 0.0
+    q = (1.0, 0.0, 0.0, 0.0)
+    time_boot_ms = 0
+
+    def __init__(self, thrust: float) -> None:
+        self.thrust = thrust
+
+
+def test_ardupilot_climb_rate_scales_by_wpnav_speeds_not_pilot_speeds():
+    """ArduCopter (GCS_Mavlink.cpp): 0.5 holds, 1 climbs at WPNAV_SPEED_UP, 0 sinks at
+    WPNAV_SPEED_DN; PILOT_SPEED_UP/DN play no part. GUID_OPTIONS bit 3: thrust is thrust."""
+    from sitl_mock.inbound import attitude_target
+
+    params = ParamTable("ardupilot", VC.mass, VC.gravity, VC.max_rotor_thrust)
+    assert params["PILOT_SPEED_DN"] == 0.0  # ArduCopter's default: a divisor it must not be
+    params.set("PILOT_SPEED_UP", 100.0)
+    rates = {u: attitude_target(_AttitudeTarget(u), params)[0].climb_rate for u in (0, 0.5, 1)}
+    assert rates == {0: pytest.approx(-1.5), 0.5: 0.0, 1: pytest.approx(2.5)}
+    params.set("WPNAV_SPEED_UP", 400.0)
+    assert attitude_target(_AttitudeTarget(0.75), params)[0].climb_rate == pytest.approx(2.0)
+    params.set("GUID_OPTIONS", 8)
+    sp = attitude_target(_AttitudeTarget(0.3), params)[0]
+    assert sp.climb_rate is None and sp.thrust == pytest.approx(0.3)
+
+
+def test_ardupilot_angle_boost():
+    """ATC_ANGLE_BOOST: thrust / (cos roll cos pitch), fading out beyond ~84 deg, at most 1."""
+    from sitl_mock.autopilot import angle_boost
+
+    assert angle_boost(0.4, 0.0, 0.0) == 0.4
+    c = np.cos(0.3) * np.cos(-0.2)
+    assert angle_boost(0.4, 0.3, -0.2) == pytest.approx(0.4 / c)
+    assert angle_boost(0.9, 1.0, 0.5) == 1.0
+    assert angle_boost(0.5, np.pi / 2, 0.0) == pytest.approx(0.0, abs=1e-12)  # on its side
+
+
+def test_ardupilot_climb_rate_moves_a_height_target_that_is_held():
+    """Under the paper's disturbances (Eq. 66, z: 0.1 + 0.2 sin(0.1 t + 3 pi / 4) m/s^2):
+    climb at 1 m/s for 1 s, then 0.5 (no climb) for 8 s. ArduCopter's climb rate moves a
+    height target that its height loop holds: from 3 s on the vehicle stays within 2 cm of
+    the 1 m the rate integrated to (measured 0.989..1.011 m, after an overshoot to 1.13 m at
+    the abrupt stop; the bare velocity PI loop the mock had before wandered 1.04..1.13 m)."""
+    from sitl_mock.config import load_world
+
+    vehicle, disturbance = load_world(Path(__file__).resolve().parents[2] / "configs/paper.yaml")
+    params = ParamTable("ardupilot", vehicle.mass, vehicle.gravity, vehicle.max_rotor_thrust)
+    commander = Vehicle(params, "ardupilot")
+    sim = Simulation(vehicle, disturbance, params, commander)
+    assert commander.set_mode(Mode.OFFBOARD, 0.0, sim.nav) == ACCEPTED  # GUIDED
+    assert commander.arm(0.0, sim.nav) == ACCEPTED
+    level = np.array([1.0, 0.0, 0.0, 0.0])
+    heights = []
+    for climb, seconds in ((1.0, 1.0), (0.0, 8.0)):
+        for _ in range(round(seconds / 0.1)):
+            commander.setpoint(AttitudeSetpoint(level, np.full(3, np.nan), None, climb), sim.t)
+            sim.advance(sim.t_us + 100_000)
+            heights.append(-sim.ned.position[2])
+    held = np.array(heights[30:])
+    assert np.abs(held - 1.0).max() < 0.02, (held.min(), held.max())
