@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from . import inbound, wire
+from . import inbound
 from .commands import Commands, command_int_params
 from .config import DisturbanceConfig, VehicleConfig
 from .links import Link, UdpLink, open_link
@@ -116,8 +116,6 @@ class Server:
         self.sim = Simulation(vehicle, disturbance, self.params, self.commander, self.truth)
         self._outbox = _Outbox()
         self.mav = mavlink.MAVLink(self._outbox, srcSystem=opts.sysid, srcComponent=COMPONENT_ID)
-        self._fast = wire.fast_enabled(self.mav)
-        self._decoder = wire.Decoder(_fresh_parser())
         self.telemetry = Telemetry(
             self.mav, self.sim, self.commander, self.params, opts.home, int(time.time() * 1e6)
         )
@@ -125,9 +123,6 @@ class Server:
         self.peers: list[_Peer] = []
         self._open_links()
         self._by_socket: dict[socket.socket, _Peer] = {}
-        # UDP links keep their one socket for life; TCP ones gain and lose clients.
-        self._static_sockets = all(isinstance(p.link, UdpLink) for p in self.peers)
-        self._socket_list: list[socket.socket] = []
         self._stop = False
         self._sample_us = 0
         self._answered = False
@@ -190,23 +185,11 @@ class Server:
     # ------------------------------------------------------------------ sending
 
     def _pack(self, msg: Any) -> bytes:
-        if self._fast:
-            frame = wire.pack(self.mav, msg)
-        else:
-            self.mav.send(msg)
-            frame = self._outbox.frame
+        self.mav.send(msg)
+        frame = self._outbox.frame
         if self.tlog is not None:
             self.tlog.write(frame)
         return frame
-
-    def _frame(self, msg_id: int) -> bytes:
-        """The packed current value of stream ``msg_id`` (ODOMETRY without a message object)."""
-        if msg_id == mavlink.MAVLINK_MSG_ID_ODOMETRY and self._fast:
-            frame = self.telemetry.odometry_frame()
-            if self.tlog is not None:
-                self.tlog.write(frame)
-            return frame
-        return self._pack(self.telemetry.build(msg_id))
 
     def send(self, msg: Any, peers: list[_Peer] | None = None) -> None:
         """Send ``msg`` on ``peers`` (default: every link)."""
@@ -224,16 +207,13 @@ class Server:
                 if self.opts.lockstep and msg_id == odometry:
                     continue  # the sample below carries it
                 if msg_id not in built:
-                    built[msg_id] = self._frame(msg_id)
+                    built[msg_id] = self._pack(self.telemetry.build(msg_id))
                 peer.link.send(built[msg_id])
         if self.opts.lockstep:
             self._sample_us = t_us
             self._answered = False
-            frame = self._frame(odometry)
-            for peer in self.peers:
-                peer.link.send(frame)
-        if self.commander.events:
-            self._flush_events()
+            self.send(self.telemetry.build(odometry))
+        self._flush_events()
 
     def _flush_events(self) -> None:
         for text in self.commander.events:
@@ -245,14 +225,12 @@ class Server:
     # ------------------------------------------------------------------ receiving
 
     def _poll(self, timeout: float) -> None:
-        if not self._static_sockets or not self._socket_list:
-            self._by_socket = {s: p for p in self.peers for s in p.link.sockets()}
-            self._socket_list = list(self._by_socket)
-        if not self._socket_list:
+        self._by_socket = {s: p for p in self.peers for s in p.link.sockets()}
+        if not self._by_socket:
             time.sleep(max(timeout, 0.0))
             return
         try:
-            readable, _, _ = select.select(self._socket_list, [], [], max(timeout, 0.0))
+            readable, _, _ = select.select(list(self._by_socket), [], [], max(timeout, 0.0))
         except (OSError, ValueError):
             return
         for sock in readable:
@@ -266,16 +244,13 @@ class Server:
                     break
 
     def _feed(self, peer: _Peer, data: bytes) -> None:
-        msgs = self._decoder.frames(data) if peer.parser is None else None
-        if msgs is None:
-            # A datagram is self-contained: a fresh parser keeps a truncated frame from eating
-            # the next. (``wire`` decodes the usual datagram, whole valid frames, the same way.)
-            parser = peer.parser if peer.parser is not None else _fresh_parser()
-            try:
-                msgs = parser.parse_buffer(data) or []
-            except Exception:  # pymavlink raises assorted errors on hostile bytes
-                self.dropped += 1
-                return
+        # A datagram is self-contained: a fresh parser keeps a truncated frame from eating the next.
+        parser = peer.parser if peer.parser is not None else _fresh_parser()
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except Exception:  # pymavlink raises assorted errors on hostile bytes
+            self.dropped += 1
+            return
         for msg in msgs:
             if msg.get_type() == "BAD_DATA":
                 self.dropped += 1
