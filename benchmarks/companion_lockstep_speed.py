@@ -21,13 +21,13 @@ import numpy as np
 from pymavlink import mavutil
 
 from adrc_companion.config import load_config
-from adrc_companion.runtime.demo import MockProcess
 from adrc_companion.runtime.loop import FlyOptions, flight_log, fly
+from sitl_mock.process import MockProcess
 
 
 def trivial(period: float, exchanges: int) -> float:
     """Exchanges/s of a client that answers each sample with zeros (the mock's own ceiling)."""
-    mock = MockProcess("--lockstep", "--period", f"{period:g}")
+    mock = MockProcess("--lockstep", "--period", f"{period:g}", gcs=False)
     conn = mavutil.mavlink_connection(mock.url, source_system=255)
     try:
         last, n, t0 = -1, 0, None
@@ -54,7 +54,7 @@ def main() -> None:
     cfg = load_config()
     period = 1.0 / args.rate
     mock = MockProcess("--lockstep", "--period", f"{period:g}", "--lockstep-timeout", "5",
-                       config=cfg.source)  # fmt: skip
+                       config=cfg.source, gcs=False)  # fmt: skip
     try:
         folder = Path(tempfile.mkdtemp(prefix="companion_ls_"))
         opts = FlyOptions(connect=mock.url, duration=args.seconds, rate_hz=args.rate,

@@ -20,8 +20,8 @@ from pathlib import Path
 os.environ.setdefault("MAVLINK20", "1")
 
 from adrc_companion.config import load_config
-from adrc_companion.runtime.demo import MockProcess
 from adrc_companion.runtime.loop import FlyOptions, fly
+from sitl_mock.process import MockProcess
 
 
 def main() -> None:
@@ -31,7 +31,7 @@ def main() -> None:
     ap.add_argument("--output", default="actuator", choices=("actuator", "attitude"))
     args = ap.parse_args()
     cfg = load_config()
-    mock = MockProcess("--period", f"{1.0 / args.rate:g}", config=cfg.source)
+    mock = MockProcess("--period", f"{1.0 / args.rate:g}", config=cfg.source, gcs=False)
     try:
         folder = Path(tempfile.mkdtemp(prefix="companion_rt_"))
         opts = FlyOptions(connect=mock.url, trajectory="hover", duration=args.seconds,

@@ -17,8 +17,9 @@ os.environ.setdefault("MAVLINK20", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "integration"))
 
 import test_sitl_fuzz
-from conftest import start_mock
 from gcs_client import Gcs
+
+from sitl_mock.process import MockProcess
 
 
 def main() -> None:
@@ -26,7 +27,7 @@ def main() -> None:
     ap.add_argument("--datagrams", type=int, default=20000)
     args = ap.parse_args()
     test_sitl_fuzz.DATAGRAMS = args.datagrams
-    mock = start_mock()
+    mock = MockProcess()
     gcs = Gcs(mock.api_port)
     try:
         gcs.heartbeat()

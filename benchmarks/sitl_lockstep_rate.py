@@ -8,15 +8,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
-from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "integration"))
 
-from conftest import start_mock
 from pymavlink import mavutil
+
+from sitl_mock.process import MockProcess
 
 
 def main() -> None:
@@ -24,7 +22,7 @@ def main() -> None:
     ap.add_argument("--exchanges", type=int, default=5000)
     ap.add_argument("--period", default="0.001")
     args = ap.parse_args()
-    mock = start_mock("--lockstep", "--period", args.period, "--gcs", "none")
+    mock = MockProcess("--lockstep", "--period", args.period, gcs=False)
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{mock.api_port}", source_system=255)
     try:
         last, t0, n = -1, None, 0

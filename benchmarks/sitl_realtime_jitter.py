@@ -16,8 +16,9 @@ from pathlib import Path
 os.environ.setdefault("MAVLINK20", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "integration"))
 
-from conftest import start_mock
 from gcs_client import Gcs
+
+from sitl_mock.process import MockProcess
 
 
 def main() -> None:
@@ -25,7 +26,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--period", default="0.004")
     args = ap.parse_args()
-    mock = start_mock("--stats", "--period", args.period)
+    mock = MockProcess("--stats", "--period", args.period)
     gcs = Gcs(mock.api_port)
     try:
         gcs.heartbeat()

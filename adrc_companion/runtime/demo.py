@@ -19,74 +19,13 @@ The mock is stopped by its PID (SIGTERM, then SIGKILL after 10 s).
 
 from __future__ import annotations
 
-import os
-import selectors
-import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
+from sitl_mock.process import MockProcess
+
 from ..config import Config
 from .loop import FlyOptions, fly
-
-READY_TIMEOUT_S = 20.0
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class MockProcess:
-    """A ``sitl-mock`` child on free loopback ports; ``api`` is where it pushes."""
-
-    def __init__(self, *extra: str, config: str | None = None, log_dir: Path | None = None):
-        self.api, self.api_local = free_udp_port(), free_udp_port()
-        cmd = [
-            sys.executable, "-m", "sitl_mock.cli",
-            "--api", f"udpout:127.0.0.1:{self.api}", "--api-port", str(self.api_local),
-            "--gcs", "none", *extra,
-        ]  # fmt: skip
-        if config is not None:
-            cmd += ["--config", config]
-        if log_dir is not None:
-            cmd += ["--log", str(log_dir)]
-        env = dict(os.environ, MAVLINK20="1")
-        self.proc = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
-        )
-        sel = selectors.DefaultSelector()
-        sel.register(self.proc.stdout, selectors.EVENT_READ)
-        deadline = time.monotonic() + READY_TIMEOUT_S
-        self.ready = ""
-        while time.monotonic() < deadline and self.proc.poll() is None:
-            if sel.select(timeout=0.2):
-                self.ready = self.proc.stdout.readline().strip()
-                break
-        sel.close()
-        if "ready" not in self.ready:
-            code, err = self.stop()
-            raise RuntimeError(f"sitl-mock did not start (exit {code}): {err.strip()[-500:]}")
-
-    @property
-    def url(self) -> str:
-        return f"udpin:127.0.0.1:{self.api}"
-
-    def stop(self, timeout: float = 10.0) -> tuple[int, str]:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout)
-        err = self.proc.stderr.read() if self.proc.stderr else ""
-        for f in (self.proc.stdout, self.proc.stderr):
-            if f is not None:
-                f.close()
-        return self.proc.returncode, err
 
 
 def offline_paper_iae(cfg: Config, period_s: float, norm) -> dict | None:
@@ -127,9 +66,9 @@ def demo(
         raise ValueError("the demo's rate must give a whole number of ms per period")
     pace = ["--period", f"{period_s:g}"] + ([] if realtime else ["--lockstep"])
     config = None if cfg.source.startswith("<") else cfg.source
-    mock = MockProcess(*pace, "--lockstep-timeout", "5", config=config)
+    mock = MockProcess(*pace, "--lockstep-timeout", "5", config=config, gcs=False)
     if not quiet:
-        print(f"adrc-companion demo: {mock.ready}", flush=True)
+        print(f"adrc-companion demo: {mock.ready_line}", flush=True)
     try:
         opts = FlyOptions(
             connect=mock.url, trajectory="helix", duration=duration, rate_hz=rate_hz,

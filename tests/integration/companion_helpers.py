@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import selectors
 import subprocess
 import sys
 import time
@@ -11,57 +10,51 @@ from pathlib import Path
 
 import numpy as np
 
+from sitl_mock.process import OutputReader
+
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "configs" / "paper.yaml"
 
 
-def companion(*args: str) -> subprocess.Popen:
-    """Start ``adrc-companion ARGS`` (stdout+stderr merged, text)."""
-    env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
-    return subprocess.Popen(
-        [sys.executable, "-m", "adrc_companion.cli", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        env=env,
-        cwd=REPO,
-    )
+class Companion(subprocess.Popen):
+    """``adrc-companion ARGS`` as a child (stdout+stderr merged, text), its lines read on a
+    thread (``output``) so that none is lost in a burst."""
+
+    def __init__(self, *args: str) -> None:
+        env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
+        super().__init__(
+            [sys.executable, "-m", "adrc_companion.cli", *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            cwd=REPO,
+        )
+        self.output = OutputReader(self.stdout)
 
 
-def wait_line(proc: subprocess.Popen, needle: str, timeout: float, seen: list[str]) -> str | None:
+def wait_line(proc: Companion, needle: str, timeout: float, seen: list[str]) -> str | None:
     """Read lines until one contains ``needle`` (returned) or ``timeout`` s; all go to ``seen``."""
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
     deadline = time.monotonic() + timeout
-    try:
-        while time.monotonic() < deadline:
-            if not sel.select(timeout=min(0.2, max(deadline - time.monotonic(), 0.0))):
-                if proc.poll() is not None:
-                    break
-                continue
-            line = proc.stdout.readline()
-            if not line:
-                break
-            seen.append(line.rstrip("\n"))
-            if needle in line:
-                return line
-    finally:
-        sel.close()
-    return None
+    while True:
+        line = proc.output.next_line(max(deadline - time.monotonic(), 0.0))
+        if line is None:
+            return None
+        seen.append(line)
+        if needle in line:
+            return line
 
 
-def finish(proc: subprocess.Popen, timeout: float, seen: list[str]) -> int:
+def finish(proc: Companion, timeout: float, seen: list[str]) -> int:
     """Wait for exit (reading output); kill by PID after ``timeout`` s. Returns the code."""
-    wait_line(proc, "\0never\0", timeout, seen)
     try:
-        proc.wait(max(0.1, 1.0))
+        proc.wait(timeout)
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait(10)
-    rest = proc.stdout.read() if proc.stdout else ""
-    seen.extend(rest.splitlines())
-    if proc.stdout:
-        proc.stdout.close()
+    proc.output.join(5.0)
+    while (line := proc.output.next_line(0.0)) is not None:
+        seen.append(line)
     return proc.returncode
 
 

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 import pytest
-from companion_helpers import CONFIG, companion, finish, load_log, stop
+from companion_helpers import CONFIG, Companion, finish, load_log, stop
 from gcs_client import Gcs
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -66,7 +66,7 @@ def start_flight(mock_factory, tmp_path, guid: int, trajectory: str, duration: f
     )  # fmt: skip
     gcs = Gcs(mock.gcs_port)
     set_guid_options(gcs, guid)
-    proc = companion(
+    proc = Companion(
         "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--config", str(CONFIG),
         "--lockstep", "--output", "attitude", "--trajectory", trajectory,
         "--duration", str(duration), "--log", str(folder / "run"),

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from companion_helpers import CONFIG, companion, finish, stop
+from companion_helpers import CONFIG, Companion, finish, stop
 
 pytestmark = pytest.mark.network
 
@@ -19,7 +19,7 @@ def fly(mock_factory, tmp_path, output, trajectory, duration):
     mock = mock_factory("--config", str(CONFIG), "--lockstep", "--period", "0.002",
                         "--lockstep-timeout", "5")  # fmt: skip
     run = tmp_path / output
-    proc = companion(
+    proc = Companion(
         "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--config", str(CONFIG),
         "--lockstep", "--output", output, "--trajectory", trajectory,
         "--duration", str(duration), "--log", str(run),

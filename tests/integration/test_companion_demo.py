@@ -8,14 +8,14 @@ from __future__ import annotations
 import json
 
 import pytest
-from companion_helpers import companion, finish, stop
+from companion_helpers import Companion, finish, stop
 
 pytestmark = pytest.mark.network
 
 
 def test_demo_runs_and_leaves_the_run_folder(tmp_path):
     run = tmp_path / "demo"
-    proc = companion("demo", "--log", str(run))
+    proc = Companion("demo", "--log", str(run))
     seen: list[str] = []
     try:
         code = finish(proc, 60.0, seen)

@@ -15,7 +15,7 @@ import json
 
 import numpy as np
 import pytest
-from companion_helpers import CONFIG, companion, finish, load_log, stop
+from companion_helpers import CONFIG, Companion, finish, load_log, stop
 
 from adrc_companion.config import load_config
 from adrc_companion.experiments.mirror import mirror_flight, mirror_log
@@ -41,7 +41,7 @@ def test_lockstep_flight_equals_offline(mock_factory, tmp_path):
         log_dir=tmp_path / "mock",
     )  # fmt: skip
     run = tmp_path / "run"
-    proc = companion(
+    proc = Companion(
         "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--lockstep",
         "--rate", "500", "--duration", str(DURATION), "--log", str(run), "--config", str(CONFIG),
     )  # fmt: skip

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 import pytest
-from companion_helpers import CONFIG, companion, finish, stop, wait_line
+from companion_helpers import CONFIG, Companion, finish, stop, wait_line
 from gcs_client import Gcs
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -34,7 +34,7 @@ def start(mock_factory, tmp_path, *fly_args, lockstep=False):
     args = ["fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--config", str(CONFIG),
             "--trajectory", "hover", "--takeoff", "1.5", "--rate", "250", "--log", str(run),
             *(["--lockstep"] if lockstep else []), *fly_args]  # fmt: skip
-    proc = companion(*args)
+    proc = Companion(*args)
     return mock, proc, run
 
 
@@ -158,7 +158,7 @@ def test_nan_in_the_controller_output_is_never_sent(mock_factory, tmp_path):
     mock = mock_factory("--config", str(CONFIG), "--lockstep", "--lockstep-timeout", "1",
                         log_dir=mock_dir)  # fmt: skip
     run = tmp_path / "run"
-    proc = companion(
+    proc = Companion(
         "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--config", str(CONFIG),
         "--trajectory", "hover", "--takeoff", "1.5", "--lockstep", "--log", str(run),
         "--inject-nan-at", "2.0", "--hold-after", "0.5", "--duration", "30",

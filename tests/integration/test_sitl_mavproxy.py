@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import selectors
 import subprocess
 import sys
 import time
@@ -13,6 +12,7 @@ import pytest
 
 from sitl_mock.config import VehicleConfig
 from sitl_mock.params import ParamTable
+from sitl_mock.process import OutputReader
 
 pytestmark = pytest.mark.network
 
@@ -31,21 +31,17 @@ def test_mavproxy_detects_downloads_params_and_arms(mock_factory, tmp_path):
         text=True, cwd=tmp_path, env=dict(os.environ, MAVLINK20="1"),
     )  # fmt: skip
     seen: list[str] = []
+    output = OutputReader(proc.stdout)
     try:
-        sel = selectors.DefaultSelector()
-        sel.register(proc.stdout, selectors.EVENT_READ)
         deadline = time.monotonic() + 40.0
         while time.monotonic() < deadline and not any("ARMED" in s for s in seen):
-            if not sel.select(0.5):
-                continue
-            line = proc.stdout.readline()
-            if not line:
+            line = output.next_line(max(deadline - time.monotonic(), 0.0))
+            if line is None:
                 break
             seen.append(line)
             if "Received" in line and "parameters" in line:
                 proc.stdin.write("arm throttle\n")
                 proc.stdin.flush()
-        sel.close()
     finally:
         if proc.poll() is None:
             try:
@@ -55,7 +51,7 @@ def test_mavproxy_detects_downloads_params_and_arms(mock_factory, tmp_path):
             except (OSError, subprocess.TimeoutExpired):
                 proc.kill()
                 proc.wait(5)
-    text = "".join(seen)
+    text = "\n".join(seen)
     assert "Detected vehicle 1:1" in text
     vc = VehicleConfig()
     count = len(ParamTable("px4", vc.mass, vc.gravity, vc.max_rotor_thrust))

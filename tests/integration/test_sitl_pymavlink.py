@@ -104,8 +104,9 @@ def test_arm_offboard_attitude_climb_land_disarm(gcs):
 
 
 def test_tcp_link(mock_factory):
-    from conftest import free_tcp_port
     from pymavlink import mavutil
+
+    from sitl_mock.process import free_tcp_port
 
     port = free_tcp_port()
     mock_factory("--bind", f"tcpin:127.0.0.1:{port}")

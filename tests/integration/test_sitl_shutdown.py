@@ -78,7 +78,7 @@ def test_signal_mid_flight_exits_cleanly_and_flushes_logs(mock_factory, tmp_path
     finally:
         gcs.close()
     code, err = mock.stop()
-    out = mock.proc.stdout.read()
+    out = mock.stdout.text()
     assert code == 0, err
     assert exit_after < EXIT_WITHIN_S
     assert "Traceback" not in err and "Traceback" not in out

@@ -1,11 +1,14 @@
 """``--instance N``: the default port layout and system id are PX4 SITL's.
 
-PX4 (``ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink`` and ``rcS``) for instance N:
+PX4 (``ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink`` and ``rcS``) for instance N, with
+its base ports as ``sitl_mock.server`` names them (``API_REMOTE``, ``API_LOCAL``,
+``GCS_LOCAL``, ``GCS_REMOTE``, PX4's values):
 
-* API/offboard link: binds 14580 + N, pushes to 14540 + N; for N > 9 the remote is
-  capped at 14549 ("use the same ports for more than 10 instances to avoid port
-  overlaps"), so it never reaches 14550;
-* GCS link: binds 18570 + N, pushes to 14550 for every N (where QGroundControl listens);
+* API/offboard link: binds API_LOCAL + N, pushes to API_REMOTE + N; for N > 9 the remote
+  is capped at API_REMOTE + 9 ("use the same ports for more than 10 instances to avoid
+  port overlaps"), so it never reaches GCS_REMOTE;
+* GCS link: binds GCS_LOCAL + N, pushes to GCS_REMOTE for every N (where QGroundControl
+  listens);
 * ``MAV_SYS_ID`` = 1 + N.
 
 No socket is opened: ``open_link`` is replaced by a recorder, and ``Server.run`` returns
@@ -70,33 +73,37 @@ def launch(monkeypatch):
     return run
 
 
+API_REMOTE, API_LOCAL = server_mod.API_REMOTE, server_mod.API_LOCAL
+GCS_REMOTE, GCS_LOCAL = server_mod.GCS_REMOTE, server_mod.GCS_LOCAL
+
+
+def test_the_offboard_remotes_of_ten_instances_stay_below_the_ground_station_port():
+    assert API_REMOTE + 9 < GCS_REMOTE
+
+
 @pytest.mark.parametrize(
-    ("instance", "api_remote", "api_local", "gcs_local", "sysid"),
-    [
-        (0, 14540, 14580, 18570, 1),
-        (3, 14543, 14583, 18573, 4),
-        (9, 14549, 14589, 18579, 10),
-        (10, 14549, 14590, 18580, 11),  # PX4 caps the offboard remote at 14549 above 9
-        (99, 14549, 14679, 18669, 100),
-    ],
+    ("instance", "remote_offset", "sysid"),
+    [(0, 0, 1), (3, 3, 4), (9, 9, 10), (10, 9, 11), (99, 9, 100)],  # capped above 9
 )
-def test_default_ports_follow_px4_instance_layout(
-    launch, capsys, instance, api_remote, api_local, gcs_local, sysid
-):
+def test_default_ports_follow_px4_instance_layout(launch, capsys, instance, remote_offset, sysid):
     server, opened, handlers = launch("--instance", str(instance))
+    gcs_local = GCS_LOCAL + instance
     assert opened == [
-        (f"udpout:127.0.0.1:{api_remote}", api_local),  # API / offboard link
-        ("udpout:127.0.0.1:14550", gcs_local),  # GCS: remote never shifts
+        (f"udpout:127.0.0.1:{API_REMOTE + remote_offset}", API_LOCAL + instance),  # offboard
+        (f"udpout:127.0.0.1:{GCS_REMOTE}", gcs_local),  # GCS: remote never shifts
     ]
     assert server.opts.instance == instance and server.opts.sysid == sysid
     assert set(handlers) == {cli.signal.SIGINT, cli.signal.SIGTERM}
     ready = capsys.readouterr().out.splitlines()[0]
-    assert f"sysid={sysid} " in ready and f"14550@{gcs_local}" in ready
+    assert f"sysid={sysid} " in ready and f"{GCS_REMOTE}@{gcs_local}" in ready
 
 
 def test_explicit_ports_and_sysid_override_only_what_they_name(launch):
     server, opened, _ = launch("--instance", "3", "--sysid", "42", "--api-port", "5000")
-    assert opened == [("udpout:127.0.0.1:14543", 5000), ("udpout:127.0.0.1:14550", 18573)]
+    assert opened == [
+        (f"udpout:127.0.0.1:{API_REMOTE + 3}", 5000),
+        (f"udpout:127.0.0.1:{GCS_REMOTE}", GCS_LOCAL + 3),
+    ]
     assert server.opts.sysid == 42
     _, opened, _ = launch("--instance", "3", "--gcs", "none", "--api", "udpin:127.0.0.1:6000")
-    assert opened == [("udpin:127.0.0.1:6000", 14583)]
+    assert opened == [("udpin:127.0.0.1:6000", API_LOCAL + 3)]
