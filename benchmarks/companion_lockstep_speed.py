@@ -1,9 +1,12 @@
 """Lockstep flight speed as a multiple of real time (companion + sitl-mock, loopback).
 
-Run: ``python benchmarks/companion_lockstep_speed.py [--rate 500] [--seconds 20]``.
+Run: ``python benchmarks/companion_lockstep_speed.py [--rate 500] [--seconds 20] [--repeat N]``.
 Flies the helix with the torque-level pipeline against ``sitl-mock --lockstep --period
 1/rate``; speed = simulated time of the flight part / its wall time (the sum of the loop
-periods), plus the same for a trivial client (the mock alone) for comparison.
+periods), plus the same for a trivial client (the mock alone) for comparison. With
+``--repeat N`` the flight and the trivial client run N times (alternating) and the median is
+printed beside the runs. On a shared virtual machine the figures move with its load: ``load``
+is the 1-minute load average and ``steal_cpus`` the CPU time the hypervisor took meanwhile.
 """
 
 from __future__ import annotations
@@ -11,6 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -46,32 +51,66 @@ def trivial(period: float, exchanges: int) -> float:
         mock.stop()
 
 
+def steal_s() -> float:
+    """CPU time (s, all CPUs) the hypervisor has taken from this machine (/proc/stat)."""
+    try:
+        with open("/proc/stat") as f:
+            return int(f.readline().split()[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
+def flight(cfg, rate: float, seconds: float) -> dict:
+    """One lockstep flight of ``seconds``: its speed and loop figures."""
+    period = 1.0 / rate
+    mock = MockProcess("--lockstep", "--period", f"{period:g}", "--lockstep-timeout", "5",
+                       config=cfg.source, gcs=False)  # fmt: skip
+    t0, s0 = time.monotonic(), steal_s()
+    try:
+        folder = Path(tempfile.mkdtemp(prefix="companion_ls_"))
+        opts = FlyOptions(connect=mock.url, duration=seconds, rate_hz=rate,
+                          lockstep=True, log_dir=folder, quiet=True)  # fmt: skip
+        code, flown, _ = fly(cfg, opts)
+    finally:
+        mock.stop()
+    log, _ = flight_log(flown)
+    sim = float(log.t[-1] - log.t[0])
+    wall = float(np.nansum(log.period_s))
+    return {
+        "exit": code, "sim_s": sim, "wall_s": wall, "speed_x_real_time": sim / wall,
+        "latency_p50_ms": float(np.nanpercentile(log.latency_s, 50) * 1e3),
+        "load": os.getloadavg()[0], "steal_cpus": (steal_s() - s0) / (time.monotonic() - t0),
+    }  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rate", type=float, default=500.0)
     ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--repeat", type=int, default=1, help="runs (median printed)")
     args = ap.parse_args()
     cfg = load_config()
     period = 1.0 / args.rate
-    mock = MockProcess("--lockstep", "--period", f"{period:g}", "--lockstep-timeout", "5",
-                       config=cfg.source, gcs=False)  # fmt: skip
-    try:
-        folder = Path(tempfile.mkdtemp(prefix="companion_ls_"))
-        opts = FlyOptions(connect=mock.url, duration=args.seconds, rate_hz=args.rate,
-                          lockstep=True, log_dir=folder, quiet=True)  # fmt: skip
-        code, flight, _ = fly(cfg, opts)
-    finally:
-        mock.stop()
-    log, _ = flight_log(flight)
-    sim = float(log.t[-1] - log.t[0])
-    wall = float(np.nansum(log.period_s))
-    base = trivial(period, 3000)
-    print(json.dumps({
-        "exit": code, "rate_hz": args.rate, "sim_s": sim, "wall_s": wall,
-        "speed_x_real_time": sim / wall,
+    runs, bases = [], []
+    for _ in range(max(args.repeat, 1)):
+        runs.append(flight(cfg, args.rate, args.seconds))
+        bases.append(trivial(period, 3000))
+    speeds = [r["speed_x_real_time"] for r in runs]
+    base = statistics.median(bases)
+    out = {
+        "machine": f"{platform.machine()} {os.cpu_count()} cpus",
+        "exit": max(r["exit"] for r in runs), "rate_hz": args.rate,
+        "sim_s": runs[0]["sim_s"], "wall_s": statistics.median(r["wall_s"] for r in runs),
+        "speed_x_real_time": statistics.median(speeds),
         "mock_alone_exchanges_per_s": base, "mock_alone_x_real_time": base * period,
-        "latency_p50_ms": float(np.nanpercentile(log.latency_s, 50) * 1e3),
-    }, indent=2))  # fmt: skip
+        "latency_p50_ms": statistics.median(r["latency_p50_ms"] for r in runs),
+    }  # fmt: skip
+    if len(runs) > 1:
+        out["runs"] = [
+            {**{k: round(v, 3) for k, v in r.items()}, "mock_alone_x": round(b * period, 3)}
+            for r, b in zip(runs, bases, strict=True)
+        ]
+    print(json.dumps(out, indent=2))
 
 
 if __name__ == "__main__":

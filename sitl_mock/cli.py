@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--home", type=_home, default=Home(), help="LAT,LON,ALT of the local origin")
     p.add_argument("--log", type=Path, metavar="DIR", help="write truth.csv and mavlink.tlog here")
     p.add_argument("--stats", action="store_true", help="print pacing statistics (JSON) on exit")
+    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                   help="real-time pacing under SCHED_FIFO priority N (1..99; needs root or "
+                        "CAP_SYS_NICE; default 0: the normal scheduler)")  # fmt: skip
     return p
 
 
@@ -91,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     if not 1 <= sysid <= 250 or period_us % 1000 or abs(period_us - args.period * 1e6) > 1e-3:
         print("sitl-mock: need --sysid in 1..250, --period a multiple of 0.001 s", file=sys.stderr)
         return 2
+    if not 0 <= args.rt_priority <= 99:
+        print("sitl-mock: --rt-priority must be in 0..99", file=sys.stderr)
+        return 2
     try:
         vehicle, disturbance = _world(args.config)
         opts = ServerOptions(
@@ -109,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
             log_dir=args.log,
             home=args.home,
             stats=args.stats,
+            rt_priority=args.rt_priority,
         )
         server = Server(opts, vehicle, disturbance)
     except (ConfigError, LinkError, OSError) as exc:

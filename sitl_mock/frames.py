@@ -137,15 +137,16 @@ class NedState:
 
 def plant_to_ned(state: np.ndarray) -> NedState:
     """Convert a plant state (12,) ``[x, y, z, vx, vy, vz, phi, theta, psi, dphi, dth, dpsi]``."""
-    phi, theta, psi = float(state[6]), float(state[7]), float(state[8])
-    omega_flu = body_rates_from_euler_rates(phi, theta, state[9], state[10], state[11])
+    # Runs at every 1 ms plant step: Python floats (the same values) and ``flip`` written out.
+    x, y, z, vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi = np.asarray(state).tolist()
+    omega_flu = body_rates_from_euler_rates(phi, theta, dphi, dtheta, dpsi)
     euler = (phi, -theta, -psi)
     return NedState(
-        position=flip(state[0:3]),
-        velocity=flip(state[3:6]),
+        position=np.array([x, -y, -z]),
+        velocity=np.array([vx, -vy, -vz]),
         euler=euler,
         q=euler_to_quat(*euler),
-        rates=flip(omega_flu),
+        rates=omega_flu * FLIP,
     )
 
 

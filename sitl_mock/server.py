@@ -12,10 +12,14 @@ One thread, one ``select`` loop. Simulated time advances in exchanges of
   drops the vehicle back to real-time pacing until it answers again.
 
 HEARTBEAT goes out every wall-clock second in both modes.
+
+With ``rt_priority`` the process runs under SCHED_FIFO: on a loaded machine the normal
+scheduler can wake a real-time tick milliseconds late; a real-time task preempts the rest.
 """
 
 from __future__ import annotations
 
+import os
 import select
 import socket
 import struct
@@ -29,7 +33,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from . import inbound
+from . import inbound, wire
 from .commands import Commands, command_int_params
 from .config import DisturbanceConfig, VehicleConfig
 from .links import Link, UdpLink, open_link
@@ -68,6 +72,7 @@ class ServerOptions:
     log_dir: Path | None = None
     home: Home = field(default_factory=Home)
     stats: bool = False
+    rt_priority: int = 0
 
 
 class _Outbox:
@@ -116,6 +121,8 @@ class Server:
         self.sim = Simulation(vehicle, disturbance, self.params, self.commander, self.truth)
         self._outbox = _Outbox()
         self.mav = mavlink.MAVLink(self._outbox, srcSystem=opts.sysid, srcComponent=COMPONENT_ID)
+        self._fast = wire.fast_enabled(self.mav)
+        self._decoder = wire.Decoder(_fresh_parser())
         self.telemetry = Telemetry(
             self.mav, self.sim, self.commander, self.params, opts.home, int(time.time() * 1e6)
         )
@@ -123,6 +130,9 @@ class Server:
         self.peers: list[_Peer] = []
         self._open_links()
         self._by_socket: dict[socket.socket, _Peer] = {}
+        # UDP links keep their one socket for life; TCP ones gain and lose clients.
+        self._static_sockets = all(isinstance(p.link, UdpLink) for p in self.peers)
+        self._socket_list: list[socket.socket] = []
         self._stop = False
         self._sample_us = 0
         self._answered = False
@@ -185,11 +195,23 @@ class Server:
     # ------------------------------------------------------------------ sending
 
     def _pack(self, msg: Any) -> bytes:
-        self.mav.send(msg)
-        frame = self._outbox.frame
+        if self._fast:
+            frame = wire.pack(self.mav, msg)
+        else:
+            self.mav.send(msg)
+            frame = self._outbox.frame
         if self.tlog is not None:
             self.tlog.write(frame)
         return frame
+
+    def _frame(self, msg_id: int) -> bytes:
+        """The packed current value of stream ``msg_id`` (ODOMETRY without a message object)."""
+        if msg_id == mavlink.MAVLINK_MSG_ID_ODOMETRY and self._fast:
+            frame = self.telemetry.odometry_frame()
+            if self.tlog is not None:
+                self.tlog.write(frame)
+            return frame
+        return self._pack(self.telemetry.build(msg_id))
 
     def send(self, msg: Any, peers: list[_Peer] | None = None) -> None:
         """Send ``msg`` on ``peers`` (default: every link)."""
@@ -207,13 +229,16 @@ class Server:
                 if self.opts.lockstep and msg_id == odometry:
                     continue  # the sample below carries it
                 if msg_id not in built:
-                    built[msg_id] = self._pack(self.telemetry.build(msg_id))
+                    built[msg_id] = self._frame(msg_id)
                 peer.link.send(built[msg_id])
         if self.opts.lockstep:
             self._sample_us = t_us
             self._answered = False
-            self.send(self.telemetry.build(odometry))
-        self._flush_events()
+            frame = self._frame(odometry)
+            for peer in self.peers:
+                peer.link.send(frame)
+        if self.commander.events:
+            self._flush_events()
 
     def _flush_events(self) -> None:
         for text in self.commander.events:
@@ -225,12 +250,14 @@ class Server:
     # ------------------------------------------------------------------ receiving
 
     def _poll(self, timeout: float) -> None:
-        self._by_socket = {s: p for p in self.peers for s in p.link.sockets()}
-        if not self._by_socket:
+        if not self._static_sockets or not self._socket_list:
+            self._by_socket = {s: p for p in self.peers for s in p.link.sockets()}
+            self._socket_list = list(self._by_socket)
+        if not self._socket_list:
             time.sleep(max(timeout, 0.0))
             return
         try:
-            readable, _, _ = select.select(list(self._by_socket), [], [], max(timeout, 0.0))
+            readable, _, _ = select.select(self._socket_list, [], [], max(timeout, 0.0))
         except (OSError, ValueError):
             return
         for sock in readable:
@@ -244,13 +271,16 @@ class Server:
                     break
 
     def _feed(self, peer: _Peer, data: bytes) -> None:
-        # A datagram is self-contained: a fresh parser keeps a truncated frame from eating the next.
-        parser = peer.parser if peer.parser is not None else _fresh_parser()
-        try:
-            msgs = parser.parse_buffer(data) or []
-        except Exception:  # pymavlink raises assorted errors on hostile bytes
-            self.dropped += 1
-            return
+        msgs = self._decoder.frames(data) if peer.parser is None else None
+        if msgs is None:
+            # A datagram is self-contained: a fresh parser keeps a truncated frame from eating
+            # the next. (``wire`` decodes the usual datagram, whole valid frames, the same way.)
+            parser = peer.parser if peer.parser is not None else _fresh_parser()
+            try:
+                msgs = parser.parse_buffer(data) or []
+            except Exception:  # pymavlink raises assorted errors on hostile bytes
+                self.dropped += 1
+                return
         for msg in msgs:
             if msg.get_type() == "BAD_DATA":
                 self.dropped += 1
@@ -383,6 +413,8 @@ class Server:
 
     def run(self) -> None:
         """Serve until ``stop()``."""
+        if self.opts.rt_priority:
+            use_rt_priority(self.opts.rt_priority)
         wall_period = self.opts.period_us * 1e-6 / self.opts.speed
         now = time.monotonic()
         next_tick, next_beat, last_tick, waited_since = now + wall_period, now, now, now
@@ -424,17 +456,21 @@ class Server:
         return state == "free" and now >= next_tick
 
     def stats(self) -> dict[str, float]:
-        """Exchange count and the p50 / p99 / max deviation (µs) of the exchange period."""
+        """Exchange count, the p50 / p99 / max deviation (µs) of the exchange period and the
+        share (%) of exchange periods longer than 1.5 nominal (a late tick)."""
         nominal = self.opts.period_us * 1e-6 / self.opts.speed
-        dev = np.abs(np.array(list(self.tick_intervals)[1:]) - nominal) * 1e6
+        intervals = np.array(list(self.tick_intervals)[1:])
+        dev = np.abs(intervals - nominal) * 1e6
         if dev.size == 0:
             dev = np.zeros(1)
+        late = float(np.mean(intervals > 1.5 * nominal) * 100.0) if intervals.size else 0.0
         return {
             "exchanges": self.exchanges,
             "sim_time_s": self.sim.t,
             "period_dev_p50_us": float(np.percentile(dev, 50)),
             "period_dev_p99_us": float(np.percentile(dev, 99)),
             "period_dev_max_us": float(dev.max()),
+            "period_over_1p5_pct": late,
             "dropped_frames": self.dropped,
         }
 
@@ -446,6 +482,18 @@ class Server:
             self.truth.close()
         if self.tlog is not None:
             self.tlog.close()
+
+
+def use_rt_priority(priority: int) -> bool:
+    """Run this process under SCHED_FIFO ``priority``; a warning (not an error) if refused."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        why = getattr(exc, "strerror", None) or str(exc)
+        print(f"sitl-mock: no SCHED_FIFO priority {priority} ({why}): normal scheduling",
+              file=sys.stderr)  # fmt: skip
+        return False
+    return True
 
 
 def _param_name(raw: Any) -> str:

@@ -68,7 +68,8 @@ class Simulation:
     def _refresh(self) -> None:
         s = self.plant.state
         self.ned: NedState = plant_to_ned(s)
-        landed = bool(s[2] <= LANDED_ALT_M and abs(s[5]) < LANDED_SPEED)
+        z, vz = float(s[2]), float(s[5])
+        landed = z <= LANDED_ALT_M and abs(vz) < LANDED_SPEED
         roll, pitch, yaw = self.ned.euler
         tilt = math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch))))
         self.nav = Nav(self.ned.position, self.ned.velocity, yaw, tilt, landed)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from . import wire
 from .frames import quat_to_dcm
 from .modes import Mode, custom_mode
 from .params import ParamTable
@@ -22,6 +23,9 @@ EARTH_RADIUS_M = 6378137.0
 #: PX4 v1.14.0 release, encoded as AUTOPILOT_VERSION.flight_sw_version (major.minor.patch.type).
 PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | 255
 ARDUPILOT_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255
+#: ODOMETRY's covariances: unknown (NaN first element, MAVLink's convention).
+UNKNOWN_COVARIANCE = (math.nan,) + (0.0,) * 20
+_ODOMETRY = mavlink.MAVLink_odometry_message
 
 #: message -> (Hz on the API link, Hz on the GCS link), close to PX4's "onboard" and "normal" modes.
 DEFAULT_RATES: dict[str, tuple[float, float]] = {
@@ -162,10 +166,15 @@ class Telemetry:
         hdg = round(math.degrees(ned.euler[2]) * 100.0) % 36000
         return self.mav.global_position_int_encode(self._ms, lat, lon, alt, rel, *vel, hdg)
 
+    def _odometry_body_velocity(self) -> np.ndarray:
+        """ODOMETRY's velocity: NED rotated into body FRD (``experiments.mirror`` repeats it)."""
+        ned = self.sim.ned
+        return quat_to_dcm(ned.q).T @ ned.velocity
+
     def _odometry(self):
         ned = self.sim.ned
-        v_body = quat_to_dcm(ned.q).T @ ned.velocity
-        unknown = [math.nan] + [0.0] * 20
+        v_body = self._odometry_body_velocity()
+        unknown = list(UNKNOWN_COVARIANCE)
         return self.mav.odometry_encode(
             self.sim.t_us,
             mavlink.MAV_FRAME_LOCAL_NED,
@@ -180,6 +189,18 @@ class Telemetry:
             mavlink.MAV_ESTIMATOR_TYPE_MOCAP,
             100,
         )
+
+    def odometry_frame(self) -> bytes:
+        """``_odometry()`` packed, byte for byte, without building the message object (the
+        lockstep sample and the control-rate stream); advances ``mav``'s sequence number."""
+        ned = self.sim.ned
+        v = self._odometry_body_velocity().tolist()
+        payload = _ODOMETRY.unpacker.pack(
+            self.sim.t_us, *ned.position.tolist(), *ned.q.tolist(), *v, *ned.rates.tolist(),
+            *UNKNOWN_COVARIANCE, *UNKNOWN_COVARIANCE, mavlink.MAV_FRAME_LOCAL_NED,
+            mavlink.MAV_FRAME_BODY_FRD, 0, mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100,
+        )  # fmt: skip
+        return wire.frame(self.mav, _ODOMETRY.id, _ODOMETRY.crc_extra, payload)
 
     def _specific_force(self) -> np.ndarray:
         ned, nav = self.sim.ned, self.sim.nav

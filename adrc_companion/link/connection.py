@@ -35,6 +35,8 @@ from typing import Any
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from sitl_mock import wire
+
 #: Our identity on the link: a companion computer (MAV_COMP_ID_ONBOARD_COMPUTER).
 SOURCE_SYSTEM, SOURCE_COMPONENT = 1, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 URL_KINDS = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
@@ -162,6 +164,10 @@ class Link:
         self.tlog = Tlog(tlog) if tlog is not None else None
         if self.tlog is not None:
             self.mav.set_send_callback(self._log_sent)
+        # UDP (every SITL and most companions): datagrams are read and framed here, exactly as
+        # mavutil + pymavlink would (``wire``), without their per-byte and per-field overhead.
+        self._udp = isinstance(self.conn, mavutil.mavudp) and wire.fast_enabled(self.mav)
+        self._decoder = wire.Decoder(self.mav) if self._udp else None
         self.target_system = 0
         self.target_component = 0
         self.heartbeat: Heartbeat | None = None
@@ -203,6 +209,12 @@ class Link:
         elif timeout > 0.0:
             time.sleep(min(timeout, 0.001))
         for _ in range(10_000):
+            if self._fast_rx():
+                got = self._receive_datagram()
+                if got < 0:
+                    break
+                n += got
+                continue
             try:
                 msg = self.conn.recv_msg()
             except (OSError, ConnectionError):
@@ -212,6 +224,42 @@ class Link:
             n += 1
             self._handle(msg)
         return n
+
+    def _fast_rx(self) -> bool:
+        conn = self.conn
+        return (
+            self._udp
+            and not conn.first_byte  # mavutil picks the wire version on the first bytes
+            and conn.logfile_raw is None
+            and self.mav.buf_len() == 0  # nothing half-parsed left in pymavlink's buffer
+        )
+
+    def _receive_datagram(self) -> int:
+        """One datagram as ``mavudp.recv`` + ``parse_char`` would take it: the number of
+        messages handled, -1 when none is waiting (or the socket failed)."""
+        conn = self.conn
+        try:
+            data, addr = conn.port.recvfrom(mavutil.UDP_MAX_PACKET_LEN)
+        except OSError:
+            return -1
+        if conn.udp_server:
+            conn.clients.add(addr)
+            conn.clients_last_alive[addr] = time.time()
+        elif conn.broadcast:
+            conn.last_address = addr
+        msgs = self._decoder.frames(data)
+        if msgs is None:  # not plain whole frames: pymavlink's parser, as recv_msg does
+            msgs = []
+            msg = self.mav.parse_char(data)
+            while msg is not None:
+                msgs.append(msg)
+                msg = self.mav.parse_char(b"")
+        else:
+            self.mav.total_bytes_received += len(data)
+            self.mav.total_packets_received += len(msgs)
+        for msg in msgs:
+            self._handle(msg)
+        return len(msgs)
 
     def _handle(self, msg: Any) -> None:
         kind = msg.get_type()
@@ -287,6 +335,13 @@ class Link:
 
     def send(self, msg: Any) -> None:
         """Send one message; a link error is swallowed (counted by the silence watchdog)."""
+        if self._udp:
+            # mav.send's frame and bookkeeping (``wire.pack``); mavudp.write swallows errors.
+            frame = wire.pack(self.mav, msg)
+            self.conn.write(frame)
+            if self.tlog is not None:
+                self.tlog.write(frame)
+            return
         with contextlib.suppress(OSError, ConnectionError):
             self.mav.send(msg)
 

@@ -80,7 +80,7 @@ class TelemetryDecoder:
         return None
 
     def _push(self, sample: Sample) -> Sample | None:
-        if not np.all(np.isfinite(sample.state)):
+        if not np.isfinite(sample.state).all():
             self.rejected += 1
             return None
         self.samples.append(sample)
@@ -90,15 +90,15 @@ class TelemetryDecoder:
         if msg.frame_id not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_FRD):
             self.rejected += 1
             return None
-        pos = np.array([msg.x, msg.y, msg.z], dtype=float)
-        q = np.array(msg.q, dtype=float)
-        vel = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
-        rates = np.array([msg.rollspeed, msg.pitchspeed, msg.yawspeed], dtype=float)
+        # Plain floats (as decoded): the frame conversions take sequences.
+        pos = (msg.x, msg.y, msg.z)
+        vel = (msg.vx, msg.vy, msg.vz)
+        rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
         try:
             if msg.child_frame_id in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_FRD):
-                state = frames.state_from_ned(pos, vel, frames.euler_from_quat(q), rates)
+                state = frames.state_from_ned(pos, vel, frames.euler_from_quat(msg.q), rates)
             else:
-                state = frames.state_from_odometry(pos, q, vel, rates)
+                state = frames.state_from_odometry(pos, msg.q, vel, rates)
         except (ValueError, ZeroDivisionError):
             self.rejected += 1
             return None

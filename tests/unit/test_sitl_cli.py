@@ -11,3 +11,8 @@ def test_bad_period_and_links_exit_2(capsys):
     assert main(["--config", "/nonexistent/world.yaml"]) == 2
     err = capsys.readouterr().err
     assert "period" in err and "bad connection string" in err and "cannot read config" in err
+
+
+def test_bad_rt_priority_exits_2(capsys):
+    assert main(["--rt-priority", "100"]) == 2
+    assert "--rt-priority" in capsys.readouterr().err
