@@ -4,16 +4,17 @@ Run: ``python benchmarks/companion_realtime.py [--rate 500] [--seconds 20] [--ou
 [--rt-priority N]``.
 Starts ``sitl-mock`` in real time with ``--period 1/rate`` on free loopback ports, flies
 ``hover`` for ``--seconds`` after the take-off and prints the ``loop`` metrics of the run
-(over the tracking part): period p50/p99, latency p50/p99 (receipt of ODOMETRY -> setpoint
-sent, wall clock), missed deadlines (a setpoint later than 1.5 periods after the previous,
-or a latency above one period). ``misses`` splits them: ``period_only`` (the period was
-long but the answer was prompt: the sample itself came late), ``latency`` (the companion
-was slow), ``skipped_samples`` (data-time gaps: samples never answered); ``mock`` is the
-mock's own pacing (``sitl-mock --stats``): the deviation of its exchange period and the
-share of its exchanges that came more than 1.5 periods after the previous one.
-``--rt-priority N`` runs both the companion (this process) and the mock under SCHED_FIFO
-priority N (root or CAP_SYS_NICE): on a loaded machine the normal scheduler wakes either one
-up milliseconds late now and then, which is most of the misses.
+(over the tracking part): period p50/p99 (between setpoints sent), latency p50/p99 (the
+kernel's arrival stamp of ODOMETRY -> setpoint sent), missed deadlines (a sample not
+answered within one period of its arrival, ``adrc_companion.runtime.loop``). ``misses``
+splits them: ``late_answers`` (answered late), ``superseded_late`` (superseded by a newer
+sample and not answered in time); ``late_samples`` counts the samples that came more than
+1.5 periods after the previous one (the mock's pacing, not a companion miss), and ``mock``
+is the mock's own view (``sitl-mock --stats``): the deviation of its exchange period and
+the share of its exchanges more than 1.5 periods after the previous one.
+``--rt-priority N`` runs both the companion and the mock under SCHED_FIFO priority N
+(root or CAP_SYS_NICE): on a loaded machine the normal scheduler wakes either one up
+milliseconds late now and then.
 """
 
 from __future__ import annotations
@@ -43,13 +44,7 @@ def main() -> None:
                     help="SCHED_FIFO priority of the companion and the mock (0: off)")  # fmt: skip
     args = ap.parse_args()
     cfg = load_config()
-    rt = []
-    if args.rt_priority:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
-        except OSError as exc:
-            raise SystemExit(f"--rt-priority: {exc.strerror} (root or CAP_SYS_NICE)") from None
-        rt = ["--rt-priority", str(args.rt_priority)]
+    rt = ["--rt-priority", str(args.rt_priority)] if args.rt_priority else []
     mock = MockProcess("--period", f"{1.0 / args.rate:g}", "--stats", *rt, config=cfg.source,
                        gcs=False)  # fmt: skip
     err = ""
@@ -57,7 +52,7 @@ def main() -> None:
         folder = Path(tempfile.mkdtemp(prefix="companion_rt_"))
         opts = FlyOptions(connect=mock.url, trajectory="hover", duration=args.seconds,
                           rate_hz=args.rate, output=args.output, log_dir=folder, quiet=True,
-                          takeoff_s=2.0)  # fmt: skip
+                          takeoff_s=2.0, rt_priority=args.rt_priority)  # fmt: skip
         code, flight, metrics = fly(cfg, opts)
     finally:
         _, err = mock.stop()
@@ -69,13 +64,14 @@ def main() -> None:
         log, segment = flight_log(flight)
         track = segment == "track"
         nominal = 1.0 / args.rate
-        period, latency = log.period_s[track], log.latency_s[track]
-        gaps = np.diff(np.round(log.t[track] * 1e6))
-        slow = latency > nominal
+        latency = log.latency_s[track]
+        late = latency > nominal
+        # arrival = sent - latency, and period_s is the time between sends
+        arrival_gaps = log.period_s[track][1:] - latency[1:] + latency[:-1]
         out["misses"] = {
-            "period_only": int(np.sum((period > 1.5 * nominal) & ~slow)),
-            "latency": int(np.sum(slow)),
-            "skipped_samples": int(np.sum(np.maximum(np.round(gaps * 1e-6 / nominal) - 1, 0))),
+            "late_answers": int(np.sum(late)),
+            "superseded_late": int(np.sum(log.missed[track]) - np.sum(late)),
+            "late_samples": int(np.sum(arrival_gaps > 1.5 * nominal)),
         }
     try:
         stats = json.loads(err.strip().splitlines()[-1])

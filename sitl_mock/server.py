@@ -19,7 +19,6 @@ scheduler can wake a real-time tick milliseconds late; a real-time task preempts
 
 from __future__ import annotations
 
-import os
 import select
 import socket
 import struct
@@ -40,6 +39,7 @@ from .links import Link, UdpLink, open_link
 from .logs import Tlog, TruthLog
 from .modes import mode_from_custom
 from .params import ParamTable
+from .scheduling import use_rt_priority
 from .simulation import STEP_US, Simulation
 from .telemetry import Home, StreamTable, Telemetry
 from .vehicle import Vehicle
@@ -414,7 +414,10 @@ class Server:
     def run(self) -> None:
         """Serve until ``stop()``."""
         if self.opts.rt_priority:
-            use_rt_priority(self.opts.rt_priority)
+            why = use_rt_priority(self.opts.rt_priority)
+            if why is not None:
+                print(f"sitl-mock: no SCHED_FIFO priority {self.opts.rt_priority} ({why}): "
+                      "normal scheduling", file=sys.stderr)  # fmt: skip
         wall_period = self.opts.period_us * 1e-6 / self.opts.speed
         now = time.monotonic()
         next_tick, next_beat, last_tick, waited_since = now + wall_period, now, now, now
@@ -482,18 +485,6 @@ class Server:
             self.truth.close()
         if self.tlog is not None:
             self.tlog.close()
-
-
-def use_rt_priority(priority: int) -> bool:
-    """Run this process under SCHED_FIFO ``priority``; a warning (not an error) if refused."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (AttributeError, OSError) as exc:
-        why = getattr(exc, "strerror", None) or str(exc)
-        print(f"sitl-mock: no SCHED_FIFO priority {priority} ({why}): normal scheduling",
-              file=sys.stderr)  # fmt: skip
-        return False
-    return True
 
 
 def _param_name(raw: Any) -> str:

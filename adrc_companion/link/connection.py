@@ -24,7 +24,9 @@ import contextlib
 import math
 import re
 import select
+import socket
 import struct
+import sys
 import time
 from collections import deque
 from collections.abc import Callable
@@ -36,6 +38,12 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl_mock import wire
+
+#: socket(7): the kernel stamps each datagram's arrival (CLOCK_REALTIME, a struct timespec in
+#: an SCM_TIMESTAMPNS message of the same number). Python's socket module does not name it.
+SO_TIMESTAMPNS = 35
+_TIMESPEC = struct.Struct("@ll")
+_ANC_SIZE = socket.CMSG_SPACE(_TIMESPEC.size)
 
 #: Our identity on the link: a companion computer (MAV_COMP_ID_ONBOARD_COMPUTER).
 SOURCE_SYSTEM, SOURCE_COMPONENT = 1, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
@@ -168,6 +176,7 @@ class Link:
         # mavutil + pymavlink would (``wire``), without their per-byte and per-field overhead.
         self._udp = isinstance(self.conn, mavutil.mavudp) and wire.fast_enabled(self.mav)
         self._decoder = wire.Decoder(self.mav) if self._udp else None
+        self._stamped = self._udp and _stamp_arrivals(self.conn.port)
         self.target_system = 0
         self.target_component = 0
         self.heartbeat: Heartbeat | None = None
@@ -239,9 +248,14 @@ class Link:
         messages handled, -1 when none is waiting (or the socket failed)."""
         conn = self.conn
         try:
-            data, addr = conn.port.recvfrom(mavutil.UDP_MAX_PACKET_LEN)
+            if self._stamped:
+                data, anc, _flags, addr = conn.port.recvmsg(mavutil.UDP_MAX_PACKET_LEN, _ANC_SIZE)
+            else:
+                data, addr = conn.port.recvfrom(mavutil.UDP_MAX_PACKET_LEN)
+                anc = ()
         except OSError:
             return -1
+        arrival = _arrival(anc, time.monotonic())
         if conn.udp_server:
             conn.clients.add(addr)
             conn.clients_last_alive[addr] = time.time()
@@ -258,14 +272,15 @@ class Link:
             self.mav.total_bytes_received += len(data)
             self.mav.total_packets_received += len(msgs)
         for msg in msgs:
-            self._handle(msg)
+            self._handle(msg, arrival)
         return len(msgs)
 
-    def _handle(self, msg: Any) -> None:
+    def _handle(self, msg: Any, now: float | None = None) -> None:
+        """One message; ``now`` its arrival (monotonic s; the kernel's stamp when known)."""
         kind = msg.get_type()
         if kind == "BAD_DATA":
             return
-        now = time.monotonic()
+        now = time.monotonic() if now is None else now
         self.last_rx = now
         self.rx_count += 1
         if self.tlog is not None:
@@ -439,3 +454,25 @@ def _param_id(raw: Any) -> str:
 def _text(raw: Any) -> str:
     text = raw.decode("utf-8", "replace") if isinstance(raw, bytes | bytearray) else str(raw)
     return text.split("\0", 1)[0]
+
+
+def _stamp_arrivals(sock: socket.socket) -> bool:
+    """Ask the kernel to stamp each datagram's arrival (Linux); False where it cannot."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
+
+def _arrival(ancillary: Any, now: float) -> float:
+    """The datagram's arrival on the monotonic clock: ``now`` less the time it waited in the
+    socket (the kernel stamp's age on the realtime clock, kept within 0..1 s should that
+    clock be stepped); ``now`` without a stamp."""
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
+            sec, nsec = _TIMESPEC.unpack_from(data)
+            return now - min(max(time.time() - (sec + nsec * 1e-9), 0.0), 1.0)
+    return now

@@ -60,6 +60,7 @@ class TelemetryDecoder:
         self._last_odom_t = -math.inf
         self._position: tuple[float, np.ndarray, np.ndarray] | None = None
         self.landed_state: int | None = None
+        self.superseded: list[Sample] = []
         self.rejected = 0
 
     def feed(self, msg: Any, received: float) -> Sample | None:
@@ -122,10 +123,13 @@ class TelemetryDecoder:
         )
 
     def latest(self) -> Sample | None:
-        """The newest sample, emptying the queue."""
+        """The newest sample, emptying the queue; the older ones it drops are left in
+        ``superseded`` (until the next call)."""
         if not self.samples:
+            self.superseded = []
             return None
-        s = self.samples[-1]
+        s = self.samples.pop()
+        self.superseded = list(self.samples)
         self.samples.clear()
         return s
 

@@ -68,6 +68,9 @@ def add_parsers(sub) -> None:
         help="a fault lasting S s -> ask the autopilot to hold (default 1)",
     )
     f.add_argument("--controller", default="Proposed", help="Proposed or ADRC")
+    f.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                   help="run the loop under SCHED_FIFO priority N (1..99; root or CAP_SYS_NICE; "
+                   "default 0: the normal scheduler)")  # fmt: skip
     f.add_argument("--inject-nan-at", type=float, help=argparse.SUPPRESS)  # test hook
     d = sub.add_parser(
         "demo",
@@ -103,12 +106,15 @@ def run_fly(cfg, args) -> int:
     if args.duration is not None and not args.duration > 0:
         print("adrc-companion: --duration must be > 0", file=sys.stderr)
         return 2
+    if not 0 <= args.rt_priority <= 99:
+        print("adrc-companion: --rt-priority must be in 0..99", file=sys.stderr)
+        return 2
     opts = FlyOptions(
         connect=args.connect, trajectory=args.trajectory, duration=args.duration,
         rate_hz=args.rate, output=args.output, autopilot=args.autopilot,
         lockstep=args.lockstep, log_dir=None, controller=args.controller,
         takeoff_s=args.takeoff, stale_s=args.stale_timeout, hold_after_s=args.hold_after,
-        inject_nan_at=args.inject_nan_at,
+        inject_nan_at=args.inject_nan_at, rt_priority=args.rt_priority,
     )  # fmt: skip
     try:
         from ..link.connection import LinkError, parse_url

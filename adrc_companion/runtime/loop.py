@@ -6,10 +6,12 @@ simulated time in lockstep), never the wall clock; the wall clock
 (``time.monotonic``) only measures deadlines, latency and silence.
 
 * Real time (``lockstep=False``): telemetry is requested at ``rate_hz``; the newest
-  sample is answered as soon as it arrives (telemetry-to-setpoint latency), a tick
-  whose setpoint goes out more than 1.5 periods after the previous one, or whose
-  latency exceeds a period, counts as a missed deadline. While no fresh sample comes
-  the last setpoint's safe counterpart is re-sent every period.
+  sample is answered as soon as it is read. Each sample's deadline is one period after
+  its arrival (the kernel's stamp on UDP, so the time it waited while the companion was
+  busy counts): it is missed when the setpoint answering it, or for a sample superseded
+  by a newer one before it was read, the first setpoint after it, goes out later. A late
+  sample from the autopilot is not the companion's miss (``period_s`` shows it). While
+  no fresh sample comes the last setpoint's safe counterpart is re-sent every period.
 * Lockstep (``lockstep=True``, against ``sitl-mock --lockstep``): every sample is
   answered, in order, with a setpoint naming its timestamp; the vehicle waits for it,
   so the run is deterministic and as fast as the loop.
@@ -36,6 +38,8 @@ from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from sitl_mock.scheduling import use_rt_priority
 
 from .. import frames
 from ..config import Config
@@ -92,6 +96,7 @@ class FlyOptions:
     hold_after_s: float = 1.0
     heartbeat_timeout_s: float = 15.0
     land_timeout_s: float = 60.0
+    rt_priority: int = 0  # SCHED_FIFO priority of the loop (0: the normal scheduler)
     inject_nan_at: float | None = None  # test hook: NaN torque from this flight time (s)
     quiet: bool = False
 
@@ -109,6 +114,7 @@ class Recorder:
     period_s: list = field(default_factory=list)
     latency_s: list = field(default_factory=list)
     missed: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
     saturated: list = field(default_factory=list)
     segment: list = field(default_factory=list)
     safe: list = field(default_factory=list)
@@ -123,7 +129,9 @@ class Recorder:
             elif name in shapes:
                 dtype = bool if name == "saturated" else float
                 out[name] = np.array(values, dtype=dtype).reshape(len(values), shapes[name])
-            elif name in ("missed", "safe"):
+            elif name in ("missed", "skipped"):
+                out[name] = np.array(values, dtype=int)
+            elif name == "safe":
                 out[name] = np.array(values, dtype=bool)
             elif name == "segment":
                 out[name] = np.array(values, dtype="U8")
@@ -368,6 +376,12 @@ class Flight:
 
     def run(self) -> int:
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        if self.opts.rt_priority:
+            why = use_rt_priority(self.opts.rt_priority)
+            if why is not None:
+                self.say(
+                    f"no SCHED_FIFO priority {self.opts.rt_priority} ({why}): normal scheduling"
+                )
         try:
             self._connect()
             self.phase = "warmup" if self.autopilot == PX4 else "engage"
@@ -684,9 +698,9 @@ class Flight:
         period = sent - prev_send if self.rec.t else math.nan
         latency = sent - s.received
         nominal = 1.0 / self.opts.rate_hz
-        missed = (not self.opts.lockstep) and (
-            (self.rec.t and period > 1.5 * nominal) or latency > nominal
-        )
+        skipped = self.decoder.superseded if not self.opts.lockstep else []
+        missed = 0 if self.opts.lockstep else int(latency > nominal)
+        missed += sum(sent - old.received > nominal for old in skipped)
         self.saturation_events += int(bool(np.any(saturated)))
         r = self.rec
         r.t.append(s.t)
@@ -697,7 +711,8 @@ class Flight:
         r.internals.append(internals)
         r.period_s.append(period)
         r.latency_s.append(latency)
-        r.missed.append(bool(missed))
+        r.missed.append(missed)
+        r.skipped.append(len(skipped))
         r.saturated.append(saturated)
         r.segment.append(segment)
         r.safe.append(is_safe)
@@ -865,6 +880,7 @@ def flight_log(flight: Flight):
         t=a["t"], state=a["state"], reference=a["reference"], wrench=a["wrench"],
         setpoint=a["setpoint"], internals=a["internals"], period_s=a["period_s"],
         latency_s=a["latency_s"], missed=a["missed"], saturated=a["saturated"], output=output,
+        skipped=a["skipped"],
     )  # fmt: skip
     return log, a["segment"]
 

@@ -37,7 +37,8 @@ Rows: one per control step ``k``, in the paper's frames (z-up world, FLU body), 
 
 * loop: ``period_s`` wall-clock time since the previous step's start, ``latency_s``
   telemetry receipt to setpoint sent (wall clock; NaN where not measured, e.g. the first
-  period), ``missed`` 1 if the step missed its deadline, ``clip_thrust clip_roll
+  period), ``missed`` the deadlines missed at this step (the sample's own, and those of
+  the ``skipped`` samples superseded before it was read), ``clip_thrust clip_roll
   clip_pitch clip_yaw`` 1 where normalisation clipped that setpoint component.
 * the cascade's internals under their ``cascade.INTERNALS`` names: ``pos/vel/acc_ref_*``
   (m, m/s, m/s^2: the position TD), ``eso_pos/vel/dist_*`` (m, m/s, m/s^2),
@@ -86,7 +87,7 @@ REFERENCE_COLUMNS = ("x_ref_m", "y_ref_m", "z_ref_m", "psi_ref_rad")
 WRENCH_COLUMNS = ("u_T_N", "tau_phi_N_m", "tau_theta_N_m", "tau_psi_N_m")
 #: Unit suffix of the roll, pitch and yaw setpoint columns per output mode.
 _SETPOINT_UNIT = {"actuator": "norm", "attitude": "rad", "rates": "rad_s"}
-LOOP_COLUMNS = ("period_s", "latency_s", "missed", *(f"clip_{c}" for c in CHANNELS))
+LOOP_COLUMNS = ("period_s", "latency_s", "missed", "skipped", *(f"clip_{c}" for c in CHANNELS))
 #: The array fields of ``FlightLog`` and each one's shape after the row axis.
 _SHAPES = {
     "t": (),
@@ -99,6 +100,7 @@ _SHAPES = {
     "latency_s": (),
     "missed": (),
     "saturated": (4,),
+    "skipped": (),
 }
 #: Fields whose non-finite values make a row a "NaN row" (loop timings may be unmeasured).
 _FLIGHT_FIELDS = ("t", "state", "reference", "wrench", "setpoint", "internals")
@@ -117,11 +119,14 @@ class FlightLog:
     internals: np.ndarray  # (n, K) cascade internals (COLUMN names)
     period_s: np.ndarray  # (n,) wall-clock loop period
     latency_s: np.ndarray  # (n,) telemetry receipt -> setpoint sent, wall clock
-    missed: np.ndarray  # (n,) bool, deadline missed
+    missed: np.ndarray  # (n,) deadlines missed at this step (0, 1, ...; bool accepted)
     saturated: np.ndarray  # (n, 4) bool, thrust / roll / pitch / yaw setpoint clipped
     output: str = "actuator"  # what ``setpoint`` holds: one of OUTPUTS
+    skipped: np.ndarray | None = None  # (n,) samples superseded before this one; None: 0
 
     def __post_init__(self) -> None:
+        if self.skipped is None:
+            self.skipped = np.zeros(len(self.t), dtype=int)
         if self.output not in OUTPUTS:
             raise ValueError(f"FlightLog.output must be one of {OUTPUTS}, got {self.output!r}")
         n = len(self.t)
@@ -226,8 +231,15 @@ def _loop(log: FlightLog, rate_hz: float) -> dict[str, float | None]:
         "period_p99_ms": _percentile_ms(log.period_s, 99),
         "latency_p50_ms": _percentile_ms(log.latency_s, 50),
         "latency_p99_ms": _percentile_ms(log.latency_s, 99),
-        "missed_deadlines_pct": _percent(log.missed.astype(bool)),
+        "missed_deadlines_pct": _missed_pct(log),
+        "samples_skipped": int(np.sum(log.skipped)),
     }
+
+
+def _missed_pct(log: FlightLog) -> float | None:
+    """Deadlines missed (%) of all samples that arrived: the answered and the superseded."""
+    total = len(log) + int(np.sum(log.skipped))
+    return float(100.0 * np.sum(log.missed) / total) if total else None
 
 
 def _saturation(log: FlightLog) -> dict[str, float | None]:
@@ -327,6 +339,7 @@ def _write_arrays(folder: Path, log: FlightLog) -> list[Path]:
             log.period_s,
             log.latency_s,
             log.missed,
+            log.skipped,
             log.saturated,
             log.internals,
         ]

@@ -39,8 +39,7 @@ class Gcs:
 
     def latest(self, kind: str, timeout: float = 2.0) -> Any:
         """Newest message of ``kind``: drain what is buffered, then wait for a fresh one."""
-        while self.conn.recv_match(type=kind, blocking=False) is not None:
-            pass
+        self.drain()
         return self.recv(kind, timeout)
 
     def heartbeat(self, timeout: float = 10.0) -> Any:
@@ -49,8 +48,15 @@ class Gcs:
             self.conn.target_system, self.conn.target_component = msg.get_srcSystem(), 1
         return msg
 
+    def drain(self) -> None:
+        """Parse and drop what is buffered (a client that listened for seconds has a backlog
+        of telemetry to plough through before an answer; on a loaded machine, seconds)."""
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
+
     def command(self, cmd: int, *params: float, timeout: float = 3.0) -> int | None:
         """COMMAND_LONG and its ACK's result (None without an ACK)."""
+        self.drain()
         p = [*params, *[0.0] * (7 - len(params))]
         self.mav.command_long_send(self.conn.target_system, 1, cmd, 0, *p)
         ack = self.recv("COMMAND_ACK", timeout, lambda m: m.command == cmd)

@@ -85,6 +85,18 @@ def test_loop_percentiles_and_shares():
     assert loop["missed_deadlines_pct"] == pytest.approx(100.0 * 41 / N)  # rows 0, 50, .., 2000
 
 
+def test_superseded_samples_count_among_the_deadlines():
+    # Every 10th row follows a sample superseded before it was read (201 of them); every
+    # other one of those went out late, on top of the 41 late rows of LOG.
+    rows = np.arange(N)
+    skipped = (rows % 10 == 0).astype(int)
+    missed = LOG.missed.astype(int) + (rows % 20 == 0)
+    loop = compute_metrics(CFG, dataclasses.replace(LOG, missed=missed, skipped=skipped), 1e3)
+    assert loop["loop"]["samples_skipped"] == 201
+    assert loop["loop"]["missed_deadlines_pct"] == pytest.approx(100.0 * (41 + 101) / (N + 201))
+    assert compute_metrics(CFG, LOG, 1e3)["loop"]["samples_skipped"] == 0
+
+
 def test_saturation_percentages():
     sat = compute_metrics(CFG, LOG, rate_hz=1000.0)["saturation"]
     assert sat == {
@@ -137,7 +149,7 @@ def test_files_are_written_and_read_back(written):
     header = rows[0]
     assert header == list(csv_columns("actuator"))
     assert header[:4] == ["t_s", "x_m", "y_m", "z_m"]
-    assert len(header) == len(set(header)) == 1 + 12 + 4 + 4 + 4 + 7 + len(INTERNALS)
+    assert len(header) == len(set(header)) == 1 + 12 + 4 + 4 + 4 + 8 + len(INTERNALS)
     table = np.array(rows[1:], dtype=float)
     assert table.shape == (N, len(header))
     np.testing.assert_allclose(table[:, header.index("phi_rad")], LOG.state[:, 6], rtol=1e-9)
@@ -157,6 +169,7 @@ def test_files_are_written_and_read_back(written):
         "latency_p50_ms",
         "latency_p99_ms",
         "missed_deadlines_pct",
+        "samples_skipped",
     }
     assert set(doc["saturation"]) == {"thrust_pct", "roll_pct", "pitch_pct", "yaw_pct", "any_pct"}
 
