@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -212,6 +213,40 @@ def test_link_reads_and_answers_as_pymavlink_would():
         parsed = mav_all.MAVLink(None).parse_buffer(data)
         assert parsed[0].get_type() == "SET_ACTUATOR_CONTROL_TARGET"
         assert parsed[0].controls[:4] == [0.5] * 4
+    finally:
+        sender.close()
+        link.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SO_TIMESTAMPNS is Linux's")
+def test_link_stamps_a_datagram_with_its_arrival_not_its_reading():
+    """A datagram that waited in the socket while the companion was busy keeps its arrival
+    time (the kernel's stamp): the latency and deadline figures count the wait."""
+    import socket
+    import time
+
+    from adrc_companion.link.connection import Link
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    link = Link(f"udpin:127.0.0.1:{port}")
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        stamps: list[float] = []
+        link.on_message = lambda _msg, now: stamps.append(now)
+        sink = _Sink()
+        mav = apm.MAVLink(sink, srcSystem=1, srcComponent=1)
+        for i in range(2):  # the first datagram goes through mavutil (it picks the version)
+            mav.send(mav.set_actuator_control_target_encode(1000 * i, 0, 1, 1, [0.0] * 8))
+            sent = time.monotonic()
+            sender.sendto(sink.frames[-1], ("127.0.0.1", port))
+            time.sleep(0.2)  # "busy"
+            read = time.monotonic()
+            assert link.poll(1.0) == 1
+        assert link._stamped
+        assert sent - 0.02 < stamps[-1] < read - 0.15  # stamped on arrival, 0.2 s before reading
     finally:
         sender.close()
         link.close()
