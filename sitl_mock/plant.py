@@ -23,7 +23,7 @@ forces; attitude ones as torques (Eq. 7) or angular accelerations.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .config import DisturbanceConfig, VehicleConfig
 from .disturbances import SinusoidalDisturbance, evaluate
@@ -56,22 +56,33 @@ def params_vector(vehicle: VehicleConfig, disturbance: DisturbanceConfig | None)
     return p
 
 
+#: Batches of at least this many vehicles are integrated on all threads (numba ``prange``);
+#: smaller ones in the calling thread (as the cascade's ``PARALLEL_MIN_BATCH``). Every
+#: vehicle is computed alike either way.
+PARALLEL_MIN_BATCH = 256
+
+
 @njit(cache=True, inline="always")
-def allocate(u_t, t_phi, t_theta, t_psi, p, out):
+def allocate(u_t, t_phi, t_theta, t_psi, p):
     """Rotor thrusts (N) for a wrench, Eq. 6 inverted and clipped to [min, max]."""
     arm, c = p[P_ARM], p[P_CN] / p[P_KAPPA]
-    out[0] = 0.25 * u_t - 0.5 * t_theta / arm + 0.25 * t_psi / c
-    out[1] = 0.25 * u_t - 0.5 * t_phi / arm - 0.25 * t_psi / c
-    out[2] = 0.25 * u_t + 0.5 * t_theta / arm + 0.25 * t_psi / c
-    out[3] = 0.25 * u_t + 0.5 * t_phi / arm - 0.25 * t_psi / c
-    for k in range(4):
-        out[k] = min(max(out[k], p[P_FMIN]), p[P_FMAX])
+    lo, hi = p[P_FMIN], p[P_FMAX]
+    f0 = 0.25 * u_t - 0.5 * t_theta / arm + 0.25 * t_psi / c
+    f1 = 0.25 * u_t - 0.5 * t_phi / arm - 0.25 * t_psi / c
+    f2 = 0.25 * u_t + 0.5 * t_theta / arm + 0.25 * t_psi / c
+    f3 = 0.25 * u_t + 0.5 * t_phi / arm - 0.25 * t_psi / c
+    return (
+        min(max(f0, lo), hi),
+        min(max(f1, lo), hi),
+        min(max(f2, lo), hi),
+        min(max(f3, lo), hi),
+    )
 
 
-@njit(cache=True)
-def _derivative(s, f, f_cmd, d, p, out):
-    """d/dt of the 16-vector [state(12), rotor thrusts(4)]."""
-    m, arm, kappa = p[P_MASS], p[P_ARM], p[P_KAPPA]
+@njit(cache=True, inline="always")
+def _rotor_wrench(f, p):
+    """Thrust, torques (Eq. 6) and the gyroscopic rotor speed of the 4 rotor thrusts ``f``."""
+    arm, kappa = p[P_ARM], p[P_KAPPA]
     u_t = f[0] + f[1] + f[2] + f[3]
     t_phi = arm * (f[3] - f[1])
     t_theta = arm * (f[2] - f[0])
@@ -84,75 +95,128 @@ def _derivative(s, f, f_cmd, d, p, out):
         + np.sqrt(max(f[2], 0.0) / kappa)
         - np.sqrt(max(f[3], 0.0) / kappa)
     )
+    return u_t, t_phi, t_theta, t_psi, omega_r
+
+
+@njit(cache=True, inline="always")
+def _derivative(s, w, f, f_cmd, d, p):
+    """d/dt of [state(12), rotor thrusts(4)]: ``s`` the 12 state values, ``f`` and ``f_cmd``
+    the 4 actual and commanded rotor thrusts, ``w = _rotor_wrench(f, p)``, ``d`` the 6
+    disturbance values; returns 16."""
+    m = p[P_MASS]
+    u_t, t_phi, t_theta, t_psi, omega_r = w
     sf, cf = np.sin(s[6]), np.cos(s[6])
     st, ct = np.sin(s[7]), np.cos(s[7])
     sp, cp = np.sin(s[8]), np.cos(s[8])
     pos_scale = 1.0 / m if p[P_POS_FORCE] else 1.0
     a = u_t / m
-    for k in range(3):
-        out[k] = s[3 + k]
-    out[3] = -p[P_KX] / m * s[3] + (cf * st * cp + sf * sp) * a + pos_scale * d[0]
-    out[4] = -p[P_KY] / m * s[4] + (cf * st * sp - sf * cp) * a + pos_scale * d[1]
-    out[5] = -p[P_KZ] / m * s[5] - p[P_G] + cf * ct * a + pos_scale * d[2]
+    ax = -p[P_KX] / m * s[3] + (cf * st * cp + sf * sp) * a + pos_scale * d[0]
+    ay = -p[P_KY] / m * s[4] + (cf * st * sp - sf * cp) * a + pos_scale * d[1]
+    az = -p[P_KZ] / m * s[5] - p[P_G] + cf * ct * a + pos_scale * d[2]
     jx, jy, jz, jr = p[P_JX], p[P_JY], p[P_JZ], p[P_JR]
     dphi, dtheta, dpsi = s[9], s[10], s[11]
     att_torque = p[P_ATT_TORQUE] != 0.0
     n_phi = d[3] if att_torque else d[3] * jx
     n_theta = d[4] if att_torque else d[4] * jy
     n_psi = d[5] if att_torque else d[5] * jz
-    for k in range(3):
-        out[6 + k] = s[9 + k]
-    out[9] = (dtheta * dpsi * (jy - jz) - jr * omega_r * dtheta + t_phi + n_phi) / jx
-    out[10] = (dphi * dpsi * (jz - jx) + jr * omega_r * dphi + t_theta + n_theta) / jy
-    out[11] = (dphi * dtheta * (jx - jy) + t_psi + n_psi) / jz
+    ddphi = (dtheta * dpsi * (jy - jz) - jr * omega_r * dtheta + t_phi + n_phi) / jx
+    ddtheta = (dphi * dpsi * (jz - jx) + jr * omega_r * dphi + t_theta + n_theta) / jy
+    ddpsi = (dphi * dtheta * (jx - jy) + t_psi + n_psi) / jz
     tau_m = p[P_TAU]
-    for k in range(4):
-        out[12 + k] = (f_cmd[k] - f[k]) / tau_m if tau_m > 0.0 else 0.0
-
-
-@njit(cache=True)
-def rk4_batch(state, rotor, wrench, dist, p, dt, scratch):
-    """Advance every vehicle by ``dt`` (s) with classical RK4, in place.
-
-    ``state`` (N, 12), ``rotor`` (N, 4) actual rotor thrusts, ``wrench``
-    (N, 4) commanded, ``dist`` (3, 6) the disturbance at t, t + dt/2, t + dt,
-    ``scratch`` (N, 6, 16) work space.
-    """
-    for i in range(state.shape[0]):
-        y, k1, k2, k3, k4, fc = (
-            scratch[i, 0],
-            scratch[i, 1],
-            scratch[i, 2],
-            scratch[i, 3],
-            scratch[i, 4],
-            scratch[i, 5],
-        )
-        allocate(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], p, fc)
-        if p[P_TAU] <= 0.0:
-            rotor[i, :] = fc[:4]
-        y[:12] = state[i]
-        y[12:] = rotor[i]
-        _derivative(y[:12], y[12:], fc, dist[0], p, k1)
-        _stage(state[i], rotor[i], k1, 0.5 * dt, y)
-        _derivative(y[:12], y[12:], fc, dist[1], p, k2)
-        _stage(state[i], rotor[i], k2, 0.5 * dt, y)
-        _derivative(y[:12], y[12:], fc, dist[1], p, k3)
-        _stage(state[i], rotor[i], k3, dt, y)
-        _derivative(y[:12], y[12:], fc, dist[2], p, k4)
-        for j in range(16):
-            incr = dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-            if j < 12:
-                state[i, j] += incr
-            else:
-                rotor[i, j - 12] += incr
+    lag = tau_m > 0.0
+    return (
+        s[3], s[4], s[5], ax, ay, az,
+        dphi, dtheta, dpsi, ddphi, ddtheta, ddpsi,
+        (f_cmd[0] - f[0]) / tau_m if lag else 0.0,
+        (f_cmd[1] - f[1]) / tau_m if lag else 0.0,
+        (f_cmd[2] - f[2]) / tau_m if lag else 0.0,
+        (f_cmd[3] - f[3]) / tau_m if lag else 0.0,
+    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def _stage(s0, f0, k, h, y):
-    for j in range(12):
-        y[j] = s0[j] + h * k[j]
-    for j in range(4):
-        y[12 + j] = f0[j] + h * k[12 + j]
+def _stage(s0, f0, k, h):
+    """``(s0, f0) + h k``: the state (12) and rotor thrusts (4) at an RK4 stage."""
+    return (
+        (
+            s0[0] + h * k[0], s0[1] + h * k[1], s0[2] + h * k[2], s0[3] + h * k[3],
+            s0[4] + h * k[4], s0[5] + h * k[5], s0[6] + h * k[6], s0[7] + h * k[7],
+            s0[8] + h * k[8], s0[9] + h * k[9], s0[10] + h * k[10], s0[11] + h * k[11],
+        ),
+        (f0[0] + h * k[12], f0[1] + h * k[13], f0[2] + h * k[14], f0[3] + h * k[15]),
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _disturbance(dist, r):
+    return (dist[r, 0], dist[r, 1], dist[r, 2], dist[r, 3], dist[r, 4], dist[r, 5])
+
+
+assert N_PARAMS == 17
+
+
+@njit(cache=True, inline="always")
+def _params(p):
+    """The parameter vector as a tuple (a value: an array passed to a compiled call is
+    reference-counted, an atomic operation per call)."""
+    return (
+        p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8],
+        p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_vehicle(i, state, rotor, wrench, dist, params, dt):
+    """Advance vehicle ``i`` by ``dt``: reads and writes row ``i`` of the arrays only."""
+    p = _params(params)
+    fc = allocate(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], p)
+    if p[P_TAU] <= 0.0:
+        rotor[i, 0], rotor[i, 1], rotor[i, 2], rotor[i, 3] = fc
+    s0 = (
+        state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5],
+        state[i, 6], state[i, 7], state[i, 8], state[i, 9], state[i, 10], state[i, 11],
+    )  # fmt: skip
+    f0 = (rotor[i, 0], rotor[i, 1], rotor[i, 2], rotor[i, 3])
+    d0, d1, d2 = _disturbance(dist, 0), _disturbance(dist, 1), _disturbance(dist, 2)
+    k1 = _derivative(s0, _rotor_wrench(f0, p), f0, fc, d0, p)
+    s, f = _stage(s0, f0, k1, 0.5 * dt)
+    w = _rotor_wrench(f, p)
+    k2 = _derivative(s, w, f, fc, d1, p)
+    # Without motor lag the thrusts' derivatives are 0.0: the three later stages have the
+    # same f = f0 + h * 0.0 (bit for bit, h = dt/2 or dt), so the same rotor wrench.
+    lag = p[P_TAU] > 0.0
+    s, f = _stage(s0, f0, k2, 0.5 * dt)
+    if lag:
+        w = _rotor_wrench(f, p)
+    k3 = _derivative(s, w, f, fc, d1, p)
+    s, f = _stage(s0, f0, k3, dt)
+    if lag:
+        w = _rotor_wrench(f, p)
+    k4 = _derivative(s, w, f, fc, d2, p)
+    for j in range(16):
+        incr = dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        if j < 12:
+            state[i, j] += incr
+        else:
+            rotor[i, j - 12] += incr
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def rk4_batch(state, rotor, wrench, dist, p, dt):
+    """Advance every vehicle by ``dt`` (s) with classical RK4, in place.
+
+    ``state`` (N, 12), ``rotor`` (N, 4) actual rotor thrusts, ``wrench``
+    (N, 4) commanded, ``dist`` (3, 6) the disturbance at t, t + dt/2, t + dt.
+    One vehicle and N vehicles run the same ``_rk4_vehicle``; from
+    ``PARALLEL_MIN_BATCH`` vehicles on, the vehicles are shared out among the threads.
+    """
+    n = state.shape[0]
+    if n < PARALLEL_MIN_BATCH:
+        for i in range(n):
+            _rk4_vehicle(i, state, rotor, wrench, dist, p, dt)
+    else:
+        for i in prange(n):
+            _rk4_vehicle(i, state, rotor, wrench, dist, p, dt)
 
 
 class QuadrotorPlant:
@@ -176,7 +240,6 @@ class QuadrotorPlant:
         self._state = np.zeros((n, STATE_SIZE))
         self._rotor = np.zeros((n, 4))
         self._wrench = np.zeros((n, 4))
-        self._scratch = np.zeros((n, 6, 16))
         self._dist = np.zeros((3, 6))
         self._times = np.zeros(3)
         self.reset()
@@ -204,7 +267,5 @@ class QuadrotorPlant:
         if self.disturbance is not None:
             self._times[0], self._times[1], self._times[2] = t, t + 0.5 * dt, t + dt
             evaluate(self.disturbance.offset, self.disturbance.terms, self._times, self._dist)
-        rk4_batch(
-            self._state, self._rotor, self._wrench, self._dist, self.params, dt, self._scratch
-        )
+        rk4_batch(self._state, self._rotor, self._wrench, self._dist, self.params, dt)
         return self.state

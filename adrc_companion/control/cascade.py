@@ -3,9 +3,11 @@
     reference -> TD -> position loop (ESO + law) -> decoupling (Eqs. 13-14)
               -> TD on the attitude command -> attitude loop (ESO + law) -> torques
 
-One compiled kernel steps every vehicle of a batch through both loops; the
-blocks it calls (``td_update``, ``eso_update``, ``law_update``,
-``thrust_and_attitude``) are the same functions the block classes use. A
+One compiled kernel steps every vehicle of a batch through both loops, on all
+threads from ``PARALLEL_MIN_BATCH`` vehicles on; the blocks it calls
+(``td_update``, ``eso_update``, ``law_update``: pure, state in and state out)
+are the same functions the block classes use, and ``thrust_and_attitude_sc``
+is the core of ``thrust_and_attitude``. A
 controller (the paper's "Proposed", the ADRC baseline, ...) is a
 ``CascadeSpec``: which TD, ESO and law each loop uses, with their
 parameters.
@@ -21,9 +23,9 @@ import dataclasses
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from .decoupling import thrust_and_attitude
+from .decoupling import thrust_and_attitude_sc
 from .differentiators import N_TD_PARAMS, td_update
 from .feedback import N_LAW_PARAMS, law_update
 from .nonlinear import sat
@@ -127,85 +129,158 @@ def block_params(values: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
-def cascade_batch(kinds, tdp, esop, lawp, nom, cstate, ref, meas, dt, wrench, internals):
-    """Step every vehicle's cascade by ``dt``: ``ref`` (N, 4) = (x, y, z, psi) desired,
-    ``meas`` (N, 12) the plant state; writes ``wrench`` (N, 4) and ``internals`` (N, K)."""
+#: Batches of at least this many vehicles are stepped on all threads (numba ``prange``);
+#: smaller ones in the calling thread: their step is short enough that handing it to the
+#: threads costs about what it saves, and much more when other processes contend for the
+#: CPUs. Every vehicle is computed alike either way (bit for bit).
+PARALLEL_MIN_BATCH = 256
+
+
+# The kernel hands the blocks their parameters as tuples (values, not arrays: an array
+# passed to a compiled call is reference-counted, an atomic operation per call).
+assert (N_TD_PARAMS, N_ESO_PARAMS, N_LAW_PARAMS) == (6, 7, 4)
+
+
+@njit(cache=True, inline="always")
+def _td_params(tdp, r):
+    return (tdp[r, 0], tdp[r, 1], tdp[r, 2], tdp[r, 3], tdp[r, 4], tdp[r, 5])
+
+
+@njit(cache=True, inline="always")
+def _eso_params(esop, r):
+    return (esop[r, 0], esop[r, 1], esop[r, 2], esop[r, 3], esop[r, 4], esop[r, 5], esop[r, 6])
+
+
+@njit(cache=True, inline="always")
+def _law_params(lawp, r, j):
+    return (lawp[r, j, 0], lawp[r, j, 1], lawp[r, j, 2], lawp[r, j, 3])
+
+
+@njit(cache=True, inline="always")
+def _cascade_vehicle(
+    i, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench, internals
+):
+    """Step vehicle ``i`` of the batch: reads and writes row ``i`` of the arrays only
+    (``tan_tilt`` = tan(tilt_max), the same for all)."""
     mass, g = nom[N_MASS], nom[N_G]
     g_comp = g if nom[N_COMP_G] != 0.0 else 0.0
     use_meas_vel = nom[N_VEL_MEAS] != 0.0
-    for i in range(meas.shape[0]):
-        s, m, out = cstate[i], meas[i], internals[i]
-        phi, theta, psi = m[6], m[7], m[8]
-        u_prev = s[U_PREV]
-        sf, cf = math.sin(phi), math.cos(phi)
-        st, ct = math.sin(theta), math.cos(theta)
-        sp, cp = math.sin(psi), math.cos(psi)
-        # The position ESO's known input: what the last thrust does at the measured attitude.
-        a_cmd = u_prev / mass
-        bu0 = (cf * st * cp + sf * sp) * a_cmd
-        bu1 = (cf * st * sp - sf * cp) * a_cmd
-        bu2 = cf * ct * a_cmd - g_comp
-        for j in range(3):
-            bu = bu0 if j == 0 else (bu1 if j == 1 else bu2)
-            acc_ref = td_update(kinds[0], tdp[0], s, POS_TD + 2 * j, ref[i, j], dt)
-            eso_update(kinds[1], esop[0], s, POS_ESO + 4 * j, m[j], bu, dt)
-            o = POS_ESO + 4 * j
-            e = s[POS_TD + 2 * j] - m[j]
-            de = s[POS_TD + 2 * j + 1] - (m[3 + j] if use_meas_vel else s[o + 1])
-            acc, sigma = law_update(
-                kinds[2], lawp[0, j], s, POS_ETA + j, e, de, acc_ref, s[o + 2], dt
-            )
-            out[24 + j] = acc
-            out[j], out[3 + j], out[6 + j] = s[POS_TD + 2 * j], s[POS_TD + 2 * j + 1], acc_ref
-            out[9 + j], out[12 + j], out[15 + j], out[18 + j] = s[o], s[o + 1], s[o + 2], s[o + 3]
-            out[21 + j] = sigma
-        if nom[N_EXT_VERT] != 0.0:
-            # The autopilot holds the height (its own loop on a climb rate): the thrust it
-            # applies produces the reference's vertical acceleration, so the tilt (and the
-            # thrust the position ESOs assume) follow from that, not from the z law.
-            out[26] = out[8] + g
-        else:
-            out[26] += g_comp
-        u_t, phi_d, theta_d, tilt_limited = thrust_and_attitude(
-            out[24], out[25], out[26], psi, mass, nom[N_VZMIN], nom[N_TILT]
+    td_pos, td_att = _td_params(tdp, 0), _td_params(tdp, 1)
+    eso_pos, eso_att = _eso_params(esop, 0), _eso_params(esop, 1)
+    phi, theta, psi = meas[i, 6], meas[i, 7], meas[i, 8]
+    u_prev = cstate[i, U_PREV]
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    # The position ESO's known input: what the last thrust does at the measured attitude.
+    a_cmd = u_prev / mass
+    bu0 = (cf * st * cp + sf * sp) * a_cmd
+    bu1 = (cf * st * sp - sf * cp) * a_cmd
+    bu2 = cf * ct * a_cmd - g_comp
+    for j in range(3):
+        bu = bu0 if j == 0 else (bu1 if j == 1 else bu2)
+        t, o, y = POS_TD + 2 * j, POS_ESO + 4 * j, meas[i, j]
+        x1, x2, acc_ref = td_update(kinds[0], td_pos, cstate[i, t], cstate[i, t + 1], ref[i, j], dt)
+        z1, z2, z3, gain = eso_update(
+            kinds[1], eso_pos, cstate[i, o], cstate[i, o + 1], cstate[i, o + 2], cstate[i, o + 3],
+            y, bu, dt,
+        )  # fmt: skip
+        e = x1 - y
+        de = x2 - (meas[i, 3 + j] if use_meas_vel else z2)
+        acc, sigma, eta = law_update(
+            kinds[2], _law_params(lawp, 0, j), cstate[i, POS_ETA + j], e, de, acc_ref, z3, dt
         )
-        u_sat = sat(u_t, nom[N_TMIN], nom[N_TMAX])
-        out[27], out[28], out[29] = phi_d, theta_d, ref[i, 3]
-        torque_limited = False
-        wrench[i, 0] = u_sat
-        s[U_PREV] = u_sat
-        for j in range(3):
-            cmd = phi_d if j == 0 else (theta_d if j == 1 else ref[i, 3])
-            inertia = nom[N_JX + j]
-            acc_ref = td_update(kinds[3], tdp[1], s, ATT_TD + 2 * j, cmd, dt)
-            o = ATT_ESO + 4 * j
-            eso_update(kinds[4], esop[1], s, o, m[6 + j], s[U_PREV + 1 + j] / inertia, dt)
-            e = s[ATT_TD + 2 * j] - m[6 + j]
-            de = s[ATT_TD + 2 * j + 1] - (m[9 + j] if use_meas_vel else s[o + 1])
-            alpha, sigma = law_update(
-                kinds[5], lawp[1, j], s, ATT_ETA + j, e, de, acc_ref, s[o + 2], dt
+        cstate[i, t], cstate[i, t + 1] = x1, x2
+        cstate[i, o], cstate[i, o + 1], cstate[i, o + 2], cstate[i, o + 3] = z1, z2, z3, gain
+        cstate[i, POS_ETA + j] = eta
+        internals[i, 24 + j] = acc
+        internals[i, j], internals[i, 3 + j], internals[i, 6 + j] = x1, x2, acc_ref
+        internals[i, 9 + j], internals[i, 12 + j] = z1, z2
+        internals[i, 15 + j], internals[i, 18 + j] = z3, gain
+        internals[i, 21 + j] = sigma
+    if nom[N_EXT_VERT] != 0.0:
+        # The autopilot holds the height (its own loop on a climb rate): the thrust it
+        # applies produces the reference's vertical acceleration, so the tilt (and the
+        # thrust the position ESOs assume) follow from that, not from the z law.
+        internals[i, 26] = internals[i, 8] + g
+    else:
+        internals[i, 26] += g_comp
+    u_t, phi_d, theta_d, tilt_limited = thrust_and_attitude_sc(
+        internals[i, 24], internals[i, 25], internals[i, 26], sp, cp, mass, nom[N_VZMIN], tan_tilt
+    )
+    u_sat = sat(u_t, nom[N_TMIN], nom[N_TMAX])
+    internals[i, 27], internals[i, 28], internals[i, 29] = phi_d, theta_d, ref[i, 3]
+    torque_limited = False
+    wrench[i, 0] = u_sat
+    cstate[i, U_PREV] = u_sat
+    for j in range(3):
+        cmd = phi_d if j == 0 else (theta_d if j == 1 else ref[i, 3])
+        inertia = nom[N_JX + j]
+        t, o, y = ATT_TD + 2 * j, ATT_ESO + 4 * j, meas[i, 6 + j]
+        x1, x2, acc_ref = td_update(kinds[3], td_att, cstate[i, t], cstate[i, t + 1], cmd, dt)
+        z1, z2, z3, gain = eso_update(
+            kinds[4], eso_att, cstate[i, o], cstate[i, o + 1], cstate[i, o + 2], cstate[i, o + 3],
+            y, cstate[i, U_PREV + 1 + j] / inertia, dt,
+        )  # fmt: skip
+        e = x1 - y
+        de = x2 - (meas[i, 9 + j] if use_meas_vel else z2)
+        alpha, sigma, eta = law_update(
+            kinds[5], _law_params(lawp, 1, j), cstate[i, ATT_ETA + j], e, de, acc_ref, z3, dt
+        )
+        limit = nom[N_TQX + j]
+        tau = sat(inertia * alpha, -limit, limit)
+        torque_limited = torque_limited or tau != inertia * alpha
+        wrench[i, 1 + j] = tau
+        cstate[i, t], cstate[i, t + 1] = x1, x2
+        cstate[i, o], cstate[i, o + 1], cstate[i, o + 2], cstate[i, o + 3] = z1, z2, z3, gain
+        cstate[i, ATT_ETA + j] = eta
+        cstate[i, U_PREV + 1 + j] = tau
+        internals[i, 30 + j], internals[i, 33 + j], internals[i, 36 + j] = x1, x2, acc_ref
+        internals[i, 39 + j], internals[i, 42 + j] = z1, z2
+        internals[i, 45 + j], internals[i, 48 + j] = z3, gain
+        internals[i, 51 + j] = sigma
+    internals[i, 54] = tilt_limited
+    internals[i, 55] = u_sat != u_t
+    internals[i, 56] = torque_limited
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def cascade_batch(kinds, tdp, esop, lawp, nom, cstate, ref, meas, dt, wrench, internals):
+    """Step every vehicle's cascade by ``dt``: ``ref`` (N, 4) = (x, y, z, psi) desired,
+    ``meas`` (N, 12) the plant state; writes ``wrench`` (N, 4) and ``internals`` (N, K).
+
+    One vehicle and N vehicles run the same ``_cascade_vehicle``; from
+    ``PARALLEL_MIN_BATCH`` vehicles on, the vehicles are shared out among the threads.
+    """
+    n = meas.shape[0]
+    tan_tilt = math.tan(nom[N_TILT])
+    if n < PARALLEL_MIN_BATCH:
+        for i in range(n):
+            _cascade_vehicle(
+                i, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench, internals
             )
-            limit = nom[N_TQX + j]
-            tau = sat(inertia * alpha, -limit, limit)
-            torque_limited = torque_limited or tau != inertia * alpha
-            wrench[i, 1 + j] = tau
-            s[U_PREV + 1 + j] = tau
-            out[30 + j], out[33 + j], out[36 + j] = (
-                s[ATT_TD + 2 * j],
-                s[ATT_TD + 2 * j + 1],
-                acc_ref,
+    else:
+        for i in prange(n):
+            _cascade_vehicle(
+                i, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench, internals
             )
-            out[39 + j], out[42 + j], out[45 + j], out[48 + j] = (
-                s[o],
-                s[o + 1],
-                s[o + 2],
-                s[o + 3],
-            )
-            out[51 + j] = sigma
-        out[54] = tilt_limited
-        out[55] = u_sat != u_t
-        out[56] = torque_limited
+
+
+def _readable(value: np.ndarray, buffer: np.ndarray) -> np.ndarray:
+    """``value`` itself if the kernel can read it as it is (an aligned, writeable, C-ordered
+    float64 array of the buffer's shape: the type the kernel is compiled for), else ``value``
+    copied into ``buffer``. The kernel only reads it."""
+    if (
+        type(value) is np.ndarray
+        and value.shape == buffer.shape
+        and value.dtype == np.float64
+        and value.flags.c_contiguous
+        and value.flags.writeable
+        and value.flags.aligned
+    ):
+        return value
+    buffer[:] = value
+    return buffer
 
 
 class CascadeController:
@@ -268,8 +343,12 @@ class CascadeController:
         """One control step of ``dt`` seconds (> 0); returns the wrench (a view, copy to keep)."""
         if not dt > 0.0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        self._ref[:] = reference
-        self._meas[:] = state
+        if self.batch is None:
+            self._ref[:] = reference
+            self._meas[:] = state
+            ref, meas = self._ref, self._meas
+        else:  # a large batch's arrays are read in place when they can be (no copy a step)
+            ref, meas = _readable(reference, self._ref), _readable(state, self._meas)
         sp = self.spec
         cascade_batch(
             sp.kinds,
@@ -278,8 +357,8 @@ class CascadeController:
             sp.law,
             sp.nominal,
             self._state,
-            self._ref,
-            self._meas,
+            ref,
+            meas,
             dt,
             self._wrench,
             self._internals,

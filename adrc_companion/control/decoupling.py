@@ -40,13 +40,31 @@ def thrust_and_attitude(
     ``phi_d = atan2(S_psi V_x - C_psi V_y, sqrt((C_psi V_x + S_psi V_y)^2 + V_z^2))``,
     equal to Eq. 14's ``arctan(C_theta (S_psi V_x - C_psi V_y) / V_z)`` where that is defined.
     """
+    return thrust_and_attitude_sc(
+        vx, vy, vz, math.sin(psi), math.cos(psi), mass, vz_min, math.tan(tilt_max)
+    )
+
+
+@njit(cache=True)
+def thrust_and_attitude_sc(
+    vx: float,
+    vy: float,
+    vz: float,
+    sin_psi: float,
+    cos_psi: float,
+    mass: float,
+    vz_min: float,
+    tan_tilt_max: float,
+) -> tuple[float, float, float, bool]:
+    """``thrust_and_attitude`` given ``sin psi``, ``cos psi`` and ``tan tilt_max`` (a caller
+    that has them, such as the cascade kernel, saves three transcendental calls)."""
     limited = vz < vz_min
     vz = max(vz, vz_min)
-    sp, cp = math.sin(psi), math.cos(psi)
+    sp, cp = sin_psi, cos_psi
     a_fwd = cp * vx + sp * vy
     a_side = sp * vx - cp * vy
     horizontal = math.hypot(a_fwd, a_side)
-    bound = vz * math.tan(tilt_max)
+    bound = vz * tan_tilt_max
     if horizontal > bound:
         scale = bound / horizontal
         a_fwd *= scale

@@ -6,12 +6,15 @@ second-order form of Lemma 1::
 
     dx1/dt = x2,    dx2/dt = f(x1 - v, x2)
 
-integrated by explicit Euler at the caller's ``dt`` (s). The compiled
-functions ``td_update`` / ``td_batch`` are the implementation; the classes
-hold state for one channel or an array of channels.
+integrated by explicit Euler at the caller's ``dt`` (s). The compiled pure
+function ``td_update`` (state in, state out) is the implementation; ``td_batch``
+and the cascade kernel loop it over channels, the classes hold state for one
+channel or an array of channels.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -33,7 +36,7 @@ def td_acceleration(kind: int, p: np.ndarray, x1: float, x2: float, v: float) ->
     if kind == TD_ISTD:
         alpha, beta, gamma, sigma = p[1], p[2], p[3], p[4]
         if p[5] == 0.0:
-            pull = alpha * abs(e) ** sigma * isig(beta * e)
+            pull = alpha * math.pow(abs(e), sigma) * isig(beta * e)
         else:
             pull = alpha * sig(e, sigma)
         return -r * r * (pull + gamma * isig(x2 / r))
@@ -44,19 +47,19 @@ def td_acceleration(kind: int, p: np.ndarray, x1: float, x2: float, v: float) ->
 
 
 @njit(cache=True)
-def td_update(kind: int, p: np.ndarray, x: np.ndarray, off: int, v: float, dt: float) -> float:
-    """One Euler step of the TD whose state is ``x[off], x[off + 1]``; returns dx2/dt."""
-    acc = td_acceleration(kind, p, x[off], x[off + 1], v)
-    x[off] += dt * x[off + 1]
-    x[off + 1] += dt * acc
-    return acc
+def td_update(
+    kind: int, p: np.ndarray, x1: float, x2: float, v: float, dt: float
+) -> tuple[float, float, float]:
+    """One Euler step of the TD at ``(x1, x2)`` towards ``v``: the new ``(x1, x2)`` and dx2/dt."""
+    acc = td_acceleration(kind, p, x1, x2, v)
+    return x1 + dt * x2, x2 + dt * acc, acc
 
 
 @njit(cache=True)
 def td_batch(kind, p, x, v, dt, acc):
     """``td_update`` over flat channels: ``x`` (2n,), ``v`` and ``acc`` (n,)."""
     for i in range(v.shape[0]):
-        acc[i] = td_update(kind, p, x, 2 * i, v[i], dt)
+        x[2 * i], x[2 * i + 1], acc[i] = td_update(kind, p, x[2 * i], x[2 * i + 1], v[i], dt)
 
 
 class TrackingDifferentiator:

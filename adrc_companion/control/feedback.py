@@ -16,15 +16,14 @@ N_LAW_PARAMS = 4
 def law_update(
     kind: int,
     p: np.ndarray,
-    eta: np.ndarray,
-    j: int,
+    eta: float,
     e: float,
     de: float,
     acc_ref: float,
     d_hat: float,
     dt: float,
-) -> tuple[float, float]:
-    """Commanded acceleration and the law's sliding/feedback variable."""
+) -> tuple[float, float, float]:
+    """Commanded acceleration, the law's sliding/feedback variable and its new integrator."""
     if kind == LAW_SUPER_TWISTING:
-        return super_twisting_update(p, eta, j, e, de, acc_ref, d_hat, dt)
-    return pd_update(p, eta, j, e, de, acc_ref, d_hat, dt)
+        return super_twisting_update(p, eta, e, de, acc_ref, d_hat, dt)
+    return pd_update(p, eta, e, de, acc_ref, d_hat, dt)

@@ -45,10 +45,18 @@ def vgfeso_gain(p: np.ndarray, L: float, e: float, dt: float) -> float:
 
 @njit(cache=True)
 def eso_update(
-    kind: int, p: np.ndarray, z: np.ndarray, off: int, y: float, bu: float, dt: float
-) -> None:
-    """One Euler step of the observer whose state is ``z[off : off + 4]``."""
-    e = z[off] - y
+    kind: int,
+    p: np.ndarray,
+    z1: float,
+    z2: float,
+    z3: float,
+    L: float,
+    y: float,
+    bu: float,
+    dt: float,
+) -> tuple[float, float, float, float]:
+    """One Euler step of the observer at ``(z1, z2, z3, L)``; returns the new state."""
+    e = z1 - y
     if kind == ESO_LINEAR:
         c1, c2, c3 = p[0] * e, p[1] * e, p[2] * e
     elif kind == ESO_FINITE_TIME:
@@ -62,23 +70,22 @@ def eso_update(
         c2 = p[1] * (sig(e, 2.0 * al - 1.0) + sig(e, 2.0 * be - 1.0))
         c3 = p[2] * (sig(e, 3.0 * al - 2.0) + sig(e, 3.0 * be - 2.0)) + p[5] * sign(e)
     else:
-        L = vgfeso_gain(p, z[off + 3], e, dt)
-        z[off + 3] = L
+        L = vgfeso_gain(p, L, e, dt)
         lam1 = p[0]
         c1 = math.sqrt(L) * sig(e, lam1)
         c2 = 0.5 * L * sig(e, lam1)
         c3 = L * sig(e, 2.0 * lam1 - 1.0)
-    z1, z2, z3 = z[off], z[off + 1], z[off + 2]
-    z[off] = z1 + dt * (z2 - c1)
-    z[off + 1] = z2 + dt * (z3 - c2 + bu)
-    z[off + 2] = z3 - dt * c3
+    return z1 + dt * (z2 - c1), z2 + dt * (z3 - c2 + bu), z3 - dt * c3, L
 
 
 @njit(cache=True)
 def eso_batch(kind, p, z, y, bu, dt):
     """``eso_update`` over flat channels: ``z`` (4n,), ``y`` and ``bu`` (n,)."""
     for i in range(y.shape[0]):
-        eso_update(kind, p, z, 4 * i, y[i], bu[i], dt)
+        o = 4 * i
+        z[o], z[o + 1], z[o + 2], z[o + 3] = eso_update(
+            kind, p, z[o], z[o + 1], z[o + 2], z[o + 3], y[i], bu[i], dt
+        )
 
 
 class ExtendedStateObserver:

@@ -9,18 +9,18 @@ from numba import njit
 @njit(cache=True)
 def pd_update(
     p: np.ndarray,
-    eta: np.ndarray,
-    j: int,
+    eta: float,
     e: float,
     de: float,
     acc_ref: float,
     d_hat: float,
     dt: float,
-) -> tuple[float, float]:
-    """``a = f x_d'' + kp e + kd e' - d_hat`` with ``p = [kp, kd, f]``; returns (a, kp e + kd e').
+) -> tuple[float, float, float]:
+    """``a = f x_d'' + kp e + kd e' - d_hat`` with ``p = [kp, kd, f]``; returns
+    (a, kp e + kd e', eta) (no integrator: ``eta`` passes through).
 
     Classic ADRC (Han) feeds back only the TD's ``x1, x2``: ``f = 0``; the
     acceleration of a bang-bang TD (Eq. 60) switches by ``±R`` every step.
     """
     s = p[0] * e + p[1] * de
-    return p[2] * acc_ref + s - d_hat, s
+    return p[2] * acc_ref + s - d_hat, s, eta

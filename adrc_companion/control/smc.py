@@ -26,15 +26,14 @@ from .nonlinear import sig, sign
 @njit(cache=True)
 def super_twisting_update(
     p: np.ndarray,
-    eta: np.ndarray,
-    j: int,
+    eta: float,
     e: float,
     de: float,
     acc_ref: float,
     d_hat: float,
     dt: float,
-) -> tuple[float, float]:
-    """Commanded acceleration and sigma; ``p = [c, k, w, f]``, integrator state ``eta[j]``.
+) -> tuple[float, float, float]:
+    """Commanded acceleration, sigma and the new integrator ``eta``; ``p = [c, k, w, f]``.
 
     ``f = 1`` is the law derived above; ``f = 0`` drops the feed-forward
     ``c e' + x_d''`` as Eq. 49 prints it (Theorem 3 then treats it as a
@@ -42,15 +41,16 @@ def super_twisting_update(
     """
     c, k, w = p[0], p[1], p[2]
     sigma = c * e + de
-    s = -k * sig(sigma, 0.5) + eta[j]
-    eta[j] -= dt * w * sign(sigma)
-    return p[3] * (c * de + acc_ref) - d_hat - s, sigma
+    s = -k * sig(sigma, 0.5) + eta
+    return p[3] * (c * de + acc_ref) - d_hat - s, sigma, eta - dt * w * sign(sigma)
 
 
 @njit(cache=True)
 def _stw_batch(p, eta, e, de, acc_ref, d_hat, dt, acc, sigma):
     for j in range(e.shape[0]):
-        acc[j], sigma[j] = super_twisting_update(p, eta, j, e[j], de[j], acc_ref[j], d_hat[j], dt)
+        acc[j], sigma[j], eta[j] = super_twisting_update(
+            p, eta[j], e[j], de[j], acc_ref[j], d_hat[j], dt
+        )
 
 
 class SuperTwistingSMC:

@@ -21,6 +21,7 @@ from adrc_companion.control.cascade import (
     COLUMN,
     INTERNALS,
     N_INTERNALS,
+    PARALLEL_MIN_BATCH,
     CascadeController,
     external_vertical,
 )
@@ -60,6 +61,25 @@ def test_batch_of_64_identical_vehicles_equals_one_vehicle(name):
         np.testing.assert_array_equal(batch_states[:, i], single_states)
     np.testing.assert_array_equal(many.internals, np.broadcast_to(one.internals, (64, N_INTERNALS)))
     np.testing.assert_array_equal(many.state[5], one.state)
+
+
+def test_a_batch_on_all_threads_keeps_each_vehicle_its_own():
+    """From PARALLEL_MIN_BATCH vehicles on the kernel shares them out among the threads:
+    vehicles started apart each get exactly the trajectory a single controller gives."""
+    n, steps = PARALLEL_MIN_BATCH, 150
+    rng = np.random.default_rng(7)
+    starts = np.tile(START, (n, 1))
+    starts[:, :3] += rng.normal(scale=0.2, size=(n, 3))
+    ctrl = CascadeController(CONTROLLERS["Proposed"](CFG), batch=n)
+    plant = QuadrotorPlant(CFG.vehicle, CFG.disturbance, batch=n)
+    plant.reset(starts)
+    ctrl.reset(plant.state, REF)
+    states = np.empty((steps, n, 12))
+    for k in range(steps):
+        states[k] = plant.step(ctrl.step(REF, plant.state, DT), k * DT, DT)
+    for i in np.linspace(0, n - 1, 9).astype(int):
+        _, single, _ = fly("Proposed", steps, start=starts[i])
+        np.testing.assert_array_equal(states[:, i], single)
 
 
 @pytest.mark.parametrize("name", ["Proposed", "ADRC"])

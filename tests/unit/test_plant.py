@@ -22,7 +22,7 @@ from sitl_mock.config import (
     load_world,
 )
 from sitl_mock.disturbances import SinusoidalDisturbance
-from sitl_mock.plant import QuadrotorPlant
+from sitl_mock.plant import PARALLEL_MIN_BATCH, QuadrotorPlant
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.yaml"
 DT = 1e-3
@@ -179,11 +179,14 @@ def test_no_motor_lag_means_instant_rotor_thrust():
     np.testing.assert_allclose(plant.rotor_thrust, 5.0, rtol=1e-15)
 
 
-@pytest.mark.parametrize("lag", [0.0, 0.02])
-def test_batch_equals_single_plants(lag):
-    """Vehicle i of a batch of 8 (own state and wrench, Eqs. 65-66 disturbances) equals a
-    single plant with the same inputs, bit for bit, over 300 steps."""
-    n, steps = 8, 300
+@pytest.mark.parametrize(
+    ("lag", "n"), [(0.0, 8), (0.02, 8), (0.02, PARALLEL_MIN_BATCH)], ids=["8", "8-lag", "threads"]
+)
+def test_batch_equals_single_plants(lag, n):
+    """Vehicle i of a batch (own state and wrench, Eqs. 65-66 disturbances) equals a single
+    plant with the same inputs, bit for bit, over 300 steps; from PARALLEL_MIN_BATCH
+    vehicles on the batch is integrated on all threads (9 vehicles checked there)."""
+    steps = 300
     veh = dataclasses.replace(VEH, motor_time_constant=lag)
     _, dist = load_world(PAPER)
     rng = np.random.default_rng(4)
@@ -196,7 +199,7 @@ def test_batch_equals_single_plants(lag):
     for k in range(steps):
         hist[k] = batch.step(wrenches[k], k * DT, DT)
         rotors[k] = batch.rotor_thrust
-    for i in range(n):
+    for i in np.unique(np.linspace(0, n - 1, 9).astype(int)):
         single = QuadrotorPlant(veh, dist)
         single.reset(starts[i])
         for k in range(steps):
