@@ -91,7 +91,12 @@ class FigureEight(Trajectory):
 
 
 class Waypoints(Trajectory):
-    """Piecewise-linear through timed waypoints ``(t, x, y, z, yaw)``, held after the last.
+    """Through timed waypoints ``(t, x, y, z, yaw)``, at rest at each, held after the last.
+
+    Each segment is ``smoothstep5`` (zero velocity and acceleration at both ends), so the
+    reference has no velocity step: a piecewise-linear one has, at every corner, and the
+    cascade answers those with a saturating attitude transient (offline, the example of
+    ``tests/unit/test_trajectories.py``: position rms 0.29 m linear, 0.03 m so).
 
     ``frame``: ``"world"`` (the paper's z-up frame: x north, y west, z up, yaw about +z)
     or ``"ned"`` (x north, y east, z down, yaw clockwise from north: converted on load).
@@ -123,8 +128,9 @@ class Waypoints(Trajectory):
             return r[-1, 1:].copy(), np.zeros(4)
         k = int(np.searchsorted(r[:, 0], t, side="right")) - 1
         span = r[k + 1, 0] - r[k, 0]
-        rate = (r[k + 1, 1:] - r[k, 1:]) / span
-        return r[k, 1:] + rate * (t - r[k, 0]), rate
+        s, ds = smoothstep5((t - r[k, 0]) / span)
+        step = r[k + 1, 1:] - r[k, 1:]
+        return r[k, 1:] + step * s, step * (ds / span)
 
 
 def load_waypoints(path) -> Waypoints:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from adrc_companion.link.setpoints import Normalisation
 from sitl_mock.process import OutputReader
 
 REPO = Path(__file__).resolve().parents[2]
@@ -58,6 +59,18 @@ def finish(proc: Companion, timeout: float, seen: list[str]) -> int:
     return proc.returncode
 
 
+def run_companion(*args: str, timeout: float) -> tuple[int, list[str]]:
+    """Run ``adrc-companion ARGS`` to its end (killed by PID after ``timeout`` s): the exit
+    code and every line it printed."""
+    proc = Companion(*args)
+    seen: list[str] = []
+    try:
+        code = finish(proc, timeout, seen)
+    finally:
+        stop(proc)
+    return code, seen
+
+
 def stop(proc: subprocess.Popen) -> None:
     """Make sure a child is gone (SIGKILL by PID if it still runs)."""
     if proc.poll() is None:
@@ -68,3 +81,14 @@ def stop(proc: subprocess.Popen) -> None:
 def load_log(folder: Path) -> dict[str, np.ndarray]:
     with np.load(folder / "log.npz") as z:
         return {k: z[k] for k in z.files}
+
+
+def flight_normalisation(metrics: dict, cfg) -> Normalisation:
+    """The setpoint normalisation a flight used, rebuilt from its ``metrics.json``."""
+    n = metrics["companion"]["normalisation"]
+    params = {"MOCK_THR_FS": n["thrust_fs_N"], "MPC_THR_HOVER": n["hover"]}
+    params.update({f"MOCK_TRQ_FS_{a}": v for a, v in zip("RPY", n["torque_fs_N_m"], strict=True)})
+    limits = cfg.controllers.limits
+    return Normalisation.from_params(
+        params, cfg.nominal.mass * cfg.nominal.gravity, tuple(limits.torque_max), limits.thrust_max
+    )

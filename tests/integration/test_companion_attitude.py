@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from companion_helpers import CONFIG, Companion, finish, stop
+from companion_helpers import CONFIG, run_companion
 
 pytestmark = pytest.mark.network
 
@@ -19,16 +19,12 @@ def fly(mock_factory, tmp_path, output, trajectory, duration):
     mock = mock_factory("--config", str(CONFIG), "--lockstep", "--period", "0.002",
                         "--lockstep-timeout", "5")  # fmt: skip
     run = tmp_path / output
-    proc = Companion(
+    code, seen = run_companion(
         "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--config", str(CONFIG),
         "--lockstep", "--output", output, "--trajectory", trajectory,
         "--duration", str(duration), "--log", str(run),
+        timeout=60.0,
     )  # fmt: skip
-    seen: list[str] = []
-    try:
-        code = finish(proc, 60.0, seen)
-    finally:
-        stop(proc)
     assert code == 0, "\n".join(seen)
     assert "Traceback" not in "\n".join(seen)
     return json.loads((run / "metrics.json").read_text())

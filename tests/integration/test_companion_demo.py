@@ -8,19 +8,14 @@ from __future__ import annotations
 import json
 
 import pytest
-from companion_helpers import Companion, finish, stop
+from companion_helpers import run_companion
 
 pytestmark = pytest.mark.network
 
 
 def test_demo_runs_and_leaves_the_run_folder(tmp_path):
     run = tmp_path / "demo"
-    proc = Companion("demo", "--log", str(run))
-    seen: list[str] = []
-    try:
-        code = finish(proc, 60.0, seen)
-    finally:
-        stop(proc)
+    code, seen = run_companion("demo", "--log", str(run), timeout=60.0)
     text = "\n".join(seen)
     assert code == 0, text
     assert "Traceback" not in text

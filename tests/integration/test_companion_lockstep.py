@@ -15,11 +15,10 @@ import json
 
 import numpy as np
 import pytest
-from companion_helpers import CONFIG, Companion, finish, load_log, stop
+from companion_helpers import CONFIG, flight_normalisation, load_log, run_companion
 
 from adrc_companion.config import load_config
 from adrc_companion.experiments.mirror import mirror_flight, mirror_log
-from adrc_companion.link.setpoints import Normalisation
 from adrc_companion.runtime.runlog import compute_metrics
 from adrc_companion.trajectories import make_trajectory
 
@@ -41,15 +40,11 @@ def test_lockstep_flight_equals_offline(mock_factory, tmp_path):
         log_dir=tmp_path / "mock",
     )  # fmt: skip
     run = tmp_path / "run"
-    proc = Companion(
+    code, seen = run_companion(
         "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--lockstep",
         "--rate", "500", "--duration", str(DURATION), "--log", str(run), "--config", str(CONFIG),
+        timeout=90.0,
     )  # fmt: skip
-    seen: list[str] = []
-    try:
-        code = finish(proc, 90.0, seen)
-    finally:
-        stop(proc)
     assert code == 0, "\n".join(seen)
     assert not any("Traceback" in line for line in seen)
     mock_code, err = mock.stop()
@@ -59,13 +54,8 @@ def test_lockstep_flight_equals_offline(mock_factory, tmp_path):
     metrics = json.loads((run / "metrics.json").read_text())
     segment = np.load(run / "segment.npy")
     cfg = load_config(CONFIG)
-    n = metrics["companion"]["normalisation"]
-    norm = Normalisation.from_params(
-        {"MOCK_THR_FS": n["thrust_fs_N"], "MPC_THR_HOVER": n["hover"],
-         **{f"MOCK_TRQ_FS_{a}": v for a, v in zip("RPY", n["torque_fs_N_m"], strict=True)}},
-        cfg.nominal.mass * cfg.nominal.gravity, (2.0, 2.0, 0.5), 40.0,
-    )  # fmt: skip
-    assert norm.thrust_fs == n["thrust_fs_N"]
+    norm = flight_normalisation(metrics, cfg)
+    assert norm.thrust_fs == metrics["companion"]["normalisation"]["thrust_fs_N"]
     traj = make_trajectory("helix", cfg.experiments.tracking.yaw, DURATION)
     engage_us = round(log["t"][0] * 1e6)
     mirror = mirror_flight(cfg, traj, norm, 2000, engage_us=engage_us)

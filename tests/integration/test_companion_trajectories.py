@@ -1,0 +1,98 @@
+"""The other trajectories and a TCP link, flown for real against ``sitl-mock --lockstep``.
+
+figure8 and a waypoint CSV in the NED frame: the companion's flight equals the offline
+replay (``experiments.mirror``) of the same trajectory exactly, as the helix does in
+``test_companion_lockstep.py``, so the trajectory the companion builds from the command
+line is the one the offline code flies. TCP: the same flight with the mock listening on
+``tcpin`` and the companion connecting with ``tcp:`` (mavutil's TCP path, not the UDP fast
+path).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from companion_helpers import CONFIG, flight_normalisation, load_log, run_companion
+
+from adrc_companion.config import load_config
+from adrc_companion.experiments.mirror import mirror_flight
+from adrc_companion.trajectories import make_trajectory
+from sitl_mock.process import free_tcp_port
+
+pytestmark = pytest.mark.network
+
+PERIOD_US = 2000
+#: t, x, y, z (NED: north, east, down), yaw (NED, about +down): up to 1.2 m, east, back
+#: (quintic segments, at rest at each waypoint).
+WAYPOINTS_NED = """# frame: ned
+t,x,y,z,yaw
+0,0,0,-1.0,0
+2,0.5,0.3,-1.2,0.3
+4,0.0,0.6,-1.0,0
+"""
+
+
+def fly_lockstep(mock_factory, tmp_path, trajectory, duration, tcp=False):
+    """Fly ``trajectory`` in lockstep; returns (exit code, output lines, run folder)."""
+    if tcp:
+        port = free_tcp_port()
+        link = ["--api", "none", "--bind", f"tcpin:127.0.0.1:{port}"]
+        url = f"tcp:127.0.0.1:{port}"
+    else:
+        link, url = [], None
+    mock = mock_factory("--config", str(CONFIG), "--lockstep", "--period", "0.002",
+                        "--lockstep-timeout", "5", *link)  # fmt: skip
+    run = tmp_path / "run"
+    code, seen = run_companion(
+        "fly", "--connect", url or f"udpin:127.0.0.1:{mock.api_port}", "--lockstep",
+        "--rate", "500", "--trajectory", trajectory, "--duration", str(duration),
+        "--log", str(run), "--config", str(CONFIG),
+        timeout=90.0,
+    )  # fmt: skip
+    return code, seen, run
+
+
+def mirrored(run, trajectory, duration):
+    """The offline replay of the flight in ``run`` (same normalisation, engagement)."""
+    cfg = load_config(CONFIG)
+    metrics = json.loads((run / "metrics.json").read_text())
+    norm = flight_normalisation(metrics, cfg)
+    log = load_log(run)
+    traj = make_trajectory(trajectory, cfg.experiments.tracking.yaw, duration)
+    return log, metrics, mirror_flight(cfg, traj, norm, PERIOD_US, round(log["t"][0] * 1e6))
+
+
+@pytest.mark.parametrize("kind", ["figure8", "waypoints_ned"])
+def test_trajectory_flight_equals_its_offline_replay(mock_factory, tmp_path, kind):
+    if kind == "figure8":
+        trajectory, duration = "figure8", 6.0
+    else:
+        path = tmp_path / "waypoints.csv"
+        path.write_text(WAYPOINTS_NED)
+        trajectory, duration = str(path), 5.0
+    code, seen, run = fly_lockstep(mock_factory, tmp_path, trajectory, duration)
+    assert code == 0, "\n".join(seen)
+    log, metrics, mirror = mirrored(run, trajectory, duration)
+    assert len(mirror.t) == len(log["t"])
+    np.testing.assert_array_equal(mirror.observed, log["state"])
+    np.testing.assert_array_equal(mirror.wrench, log["wrench"])
+    track = np.load(run / "segment.npy") == "track"
+    ref = log["reference"][track]
+    assert np.ptp(ref[:, 0]) > 0.3 and np.ptp(ref[:, 1]) > 0.3  # it went somewhere
+    if kind == "waypoints_ned":
+        # NED -> the paper's world frame: y and z flip; the 2 s waypoint, 1.2 m up, west.
+        at2 = np.argmin(np.abs(log["t"][track] - (log["t"][track][0] + 2.0)))
+        np.testing.assert_allclose(ref[at2], [0.5, -0.3, 1.2, -0.3], atol=2e-3)
+    assert metrics["rms_error_m"] < 0.07 and metrics["max_error_m"] < 0.2  # 0.056 / 0.15, 0.11
+
+
+def test_tcp_link_flies_the_same_hover(mock_factory, tmp_path):
+    code, seen, run = fly_lockstep(mock_factory, tmp_path, "hover", 3.0, tcp=True)
+    assert code == 0, "\n".join(seen)
+    assert any("connected to px4" in line for line in seen), "\n".join(seen)
+    log, metrics, mirror = mirrored(run, "hover", 3.0)
+    np.testing.assert_array_equal(mirror.wrench, log["wrench"])  # bit for bit over TCP too
+    assert metrics["rms_error_m"] < 0.05
+    assert (run / "mavlink.tlog").stat().st_size > 0
