@@ -3,7 +3,8 @@
 Run: ``python benchmarks/companion_lockstep_speed.py [--rate 500] [--seconds 20] [--repeat N]``.
 Flies the helix with the torque-level pipeline against ``sitl-mock --lockstep --period
 1/rate``; speed = simulated time of the flight part / its wall time (the sum of the loop
-periods), plus the same for a trivial client (the mock alone) for comparison. With
+periods), the mean time per exchange on the companion's side and on the vehicle's, plus
+the same for a trivial client (the mock alone) for comparison. With
 ``--repeat N`` the flight and the trivial client run N times (alternating) and the median is
 printed beside the runs. On a shared virtual machine the figures move with its load: ``load``
 is the 1-minute load average and ``steal_cpus`` the CPU time the hypervisor took meanwhile.
@@ -79,6 +80,10 @@ def flight(cfg, rate: float, seconds: float) -> dict:
     return {
         "exit": code, "sim_s": sim, "wall_s": wall, "speed_x_real_time": sim / wall,
         "latency_p50_ms": float(np.nanpercentile(log.latency_s, 50) * 1e3),
+        # One exchange = the companion's part (sample arrival -> setpoint sent) + the
+        # vehicle's (setpoint sent -> next sample's arrival: the mock's step, both wake-ups).
+        "companion_ms_mean": float(np.nanmean(log.latency_s) * 1e3),
+        "vehicle_ms_mean": float(np.nanmean(log.period_s - log.latency_s) * 1e3),
         "load": os.getloadavg()[0], "steal_cpus": (steal_s() - s0) / (time.monotonic() - t0),
     }  # fmt: skip
 
@@ -104,6 +109,8 @@ def main() -> None:
         "speed_x_real_time": statistics.median(speeds),
         "mock_alone_exchanges_per_s": base, "mock_alone_x_real_time": base * period,
         "latency_p50_ms": statistics.median(r["latency_p50_ms"] for r in runs),
+        "companion_ms_mean": statistics.median(r["companion_ms_mean"] for r in runs),
+        "vehicle_ms_mean": statistics.median(r["vehicle_ms_mean"] for r in runs),
     }  # fmt: skip
     if len(runs) > 1:
         out["runs"] = [
