@@ -109,8 +109,12 @@ def test_mode_change_by_a_ground_station_stops_commanding(mock_factory, tmp_path
         stop(proc)
 
 
-def test_stale_telemetry_safe_command_then_resume(mock_factory, tmp_path):
-    mock, proc, _run = start(mock_factory, tmp_path, "--duration", "3", "--hold-after", "5")
+@pytest.mark.parametrize("lockstep", [False, True], ids=["realtime", "lockstep"])
+def test_stale_telemetry_safe_command_then_resume(mock_factory, tmp_path, lockstep):
+    # Lockstep runs faster than real time: a longer flight leaves time to stop the mock in it.
+    duration = "20" if lockstep else "3"
+    mock, proc, _run = start(mock_factory, tmp_path, "--duration", duration, "--hold-after", "5",
+                             lockstep=lockstep)  # fmt: skip
     seen: list[str] = []
     try:
         flying(proc, seen)
