@@ -45,7 +45,7 @@ from .telemetry import Home, StreamTable, Telemetry
 from .vehicle import Vehicle
 
 COMPONENT_ID = 1
-#: PX4 SITL's UDP ports for instance 0 (each is shifted by the instance number).
+#: PX4 SITL's UDP ports for instance 0 (``_open_links`` shifts all but GCS_REMOTE by it).
 API_LOCAL, API_REMOTE, GCS_LOCAL, GCS_REMOTE = 14580, 14540, 18570, 14550
 ONBOARD_PROFILE, NORMAL_PROFILE = 0, 1
 FTP_ACK, FTP_NAK = 128, 129

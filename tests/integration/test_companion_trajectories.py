@@ -1,20 +1,26 @@
-"""The other trajectories and a TCP link, flown for real against ``sitl-mock --lockstep``.
+"""The other trajectories, a TCP and a serial link, flown for real against ``sitl-mock --lockstep``.
 
 figure8 and a waypoint CSV in the NED frame: the companion's flight equals the offline
 replay (``experiments.mirror``) of the same trajectory exactly, as the helix does in
 ``test_companion_lockstep.py``, so the trajectory the companion builds from the command
 line is the one the offline code flies. TCP: the same flight with the mock listening on
 ``tcpin`` and the companion connecting with ``tcp:`` (mavutil's TCP path, not the UDP fast
-path).
+path); serial (``DEVICE,BAUD``): through a pseudo-terminal bridged to the mock's UDP link.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import select
+import socket
+import threading
+import time
 
 import numpy as np
 import pytest
 from companion_helpers import CONFIG, flight_normalisation, load_log, run_companion
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from adrc_companion.config import load_config
 from adrc_companion.experiments.mirror import mirror_flight
@@ -96,3 +102,65 @@ def test_tcp_link_flies_the_same_hover(mock_factory, tmp_path):
     np.testing.assert_array_equal(mirror.wrench, log["wrench"])  # bit for bit over TCP too
     assert metrics["rms_error_m"] < 0.05
     assert (run / "mavlink.tlog").stat().st_size > 0
+
+
+class SerialBridge:
+    """A pseudo-terminal standing in for an autopilot's serial port, joined to the mock's
+    UDP API link: bytes from the mock go to the pty as they come; bytes from the companion
+    are cut into whole MAVLink frames (one datagram each) for the mock."""
+
+    def __init__(self, mock) -> None:
+        self.master, slave = os.openpty()
+        self.device = os.ttyname(slave)
+        os.close(slave)  # the companion opens it by name
+        self.udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.udp.bind(("127.0.0.1", mock.api_port))  # where the mock pushes
+        self.to_mock = ("127.0.0.1", mock.api_local)
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self.done.is_set():
+            ready, _, _ = select.select([self.udp, self.master], [], [], 0.1)
+            if self.udp in ready:
+                data, _ = self.udp.recvfrom(4096)
+                os.write(self.master, data)
+            if self.master in ready:
+                try:
+                    chunk = os.read(self.master, 4096)
+                except OSError:  # no one has the pty open (yet, or any more)
+                    time.sleep(0.01)
+                    continue
+                for msg in self.parser.parse_buffer(chunk) or []:
+                    if msg.get_type() != "BAD_DATA":
+                        self.udp.sendto(bytes(msg.get_msgbuf()), self.to_mock)
+
+    def close(self) -> None:
+        self.done.set()
+        self.thread.join(5.0)
+        self.udp.close()
+        os.close(self.master)
+
+
+def test_serial_link_flies_the_same_hover(mock_factory, tmp_path):
+    """``--connect DEVICE,BAUD`` (mavutil's serial path) through a pseudo-terminal."""
+    mock = mock_factory("--config", str(CONFIG), "--lockstep", "--period", "0.002",
+                        "--lockstep-timeout", "5")  # fmt: skip
+    bridge = SerialBridge(mock)
+    run = tmp_path / "run"
+    try:
+        code, seen = run_companion(
+            "fly", "--connect", f"{bridge.device},921600", "--lockstep", "--rate", "500",
+            "--trajectory", "hover", "--duration", "2", "--log", str(run),
+            "--config", str(CONFIG), timeout=90.0,
+        )  # fmt: skip
+    finally:
+        bridge.close()
+    assert code == 0, "\n".join(seen)
+    assert any(f"on {bridge.device},921600" in line for line in seen), "\n".join(seen)
+    log, metrics, mirror = mirrored(run, "hover", 2.0)
+    np.testing.assert_array_equal(mirror.wrench, log["wrench"])  # bit for bit over serial too
+    assert metrics["rms_error_m"] < 0.05
