@@ -10,13 +10,17 @@ from __future__ import annotations
 import json
 import os
 import signal
+import threading
 import time
 
 import numpy as np
 import pytest
 from companion_helpers import CONFIG, Companion, finish, stop, wait_line
 from gcs_client import Gcs
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from sitl_mock.process import free_udp_port
 
 pytestmark = pytest.mark.network
 
@@ -186,3 +190,68 @@ def test_nan_in_the_controller_output_is_never_sent(mock_factory, tmp_path):
     with np.load(run / "log.npz") as z:
         assert np.isnan(z["wrench"]).any()  # the controller did produce NaN
         assert np.all(np.isfinite(z["setpoint"]))  # ... and only finite setpoints went out
+
+
+PX4_PARAMS = {"MPC_THR_HOVER": 0.5, "COM_OF_LOSS_T": 1.0}
+
+
+class Px4WithoutMockParams:
+    """What the companion sees of a real PX4 1.14 on its offboard link, as far as the output
+    choice goes: HEARTBEAT (PX4, quadrotor), AUTOPILOT_VERSION 1.14 on request, the PX4
+    parameters it asks for, and silence for MOCK_THR_FS (PX4 does not answer unknown names).
+    A pymavlink peer on real UDP, in a thread; bounded by ``close``."""
+
+    def __init__(self, port: int) -> None:
+        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
+                                               source_component=1)  # fmt: skip
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        mav, next_beat = self.conn.mav, 0.0
+        while not self.done.is_set():
+            if time.monotonic() >= next_beat:
+                next_beat = time.monotonic() + 0.1
+                mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                                   mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, 3)  # fmt: skip
+            msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            if msg is None:
+                continue
+            if msg.get_type() == "PARAM_REQUEST_READ":
+                name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+                if name in PX4_PARAMS:
+                    mav.param_value_send(name.encode(), PX4_PARAMS[name],
+                                         mavlink.MAV_PARAM_TYPE_REAL32, 2, 0)  # fmt: skip
+            elif msg.get_type() == "COMMAND_LONG":
+                mav.command_ack_send(msg.command, mavlink.MAV_RESULT_ACCEPTED)
+                if msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) == 148:
+                    version = (1 << 24) | (14 << 16) | (0 << 8) | 255
+                    mav.autopilot_version_send(0, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                               0, 0, 0)  # fmt: skip
+
+    def close(self) -> None:
+        self.done.set()
+        self.thread.join(5.0)
+        self.conn.close()
+
+
+def test_actuator_output_on_a_px4_is_refused_not_flown_blind(tmp_path):
+    """PX4 1.14 and later decode and ignore SET_ACTUATOR_CONTROL_TARGET: asked for
+    ``--output actuator`` on a PX4 that is not sitl-mock, the companion says so and exits 2
+    without arming or sending a setpoint."""
+    port = free_udp_port()
+    proc = Companion("fly", "--connect", f"udpin:127.0.0.1:{port}", "--output", "actuator",
+                     "--config", str(CONFIG), "--log", str(tmp_path / "run"))  # fmt: skip
+    px4 = Px4WithoutMockParams(port)
+    seen: list[str] = []
+    try:
+        code = finish(proc, 30.0, seen)
+    finally:
+        px4.close()
+        stop(proc)
+    text = "\n".join(seen)
+    assert code == 2, text
+    assert "PX4 1.14 decodes and ignores SET_ACTUATOR_CONTROL_TARGET" in text, text
+    assert "--output attitude" in text and "Traceback" not in text
+    assert "armed" not in text.lower()
