@@ -25,7 +25,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from adrc_companion.config import load_config
 from adrc_companion.experiments.mirror import mirror_flight
 from adrc_companion.trajectories import make_trajectory
-from sitl_mock.process import free_tcp_port
+from sitl_mock.process import free_tcp_port, free_udp_port
 
 pytestmark = pytest.mark.network
 
@@ -40,16 +40,22 @@ t,x,y,z,yaw
 """
 
 
-def fly_lockstep(mock_factory, tmp_path, trajectory, duration, tcp=False):
-    """Fly ``trajectory`` in lockstep; returns (exit code, output lines, run folder)."""
-    if tcp:
+def fly_lockstep(mock_factory, tmp_path, trajectory, duration, link="udpin"):
+    """Fly ``trajectory`` in lockstep over ``link`` (the companion's side: ``udpin`` where
+    the mock pushes, ``udpout`` to where the mock listens, ``tcp``); returns (exit code,
+    output lines, run folder)."""
+    if link == "tcp":
         port = free_tcp_port()
-        link = ["--api", "none", "--bind", f"tcpin:127.0.0.1:{port}"]
+        mock_link = ["--api", "none", "--bind", f"tcpin:127.0.0.1:{port}"]
         url = f"tcp:127.0.0.1:{port}"
+    elif link == "udpout":
+        port = free_udp_port()
+        mock_link = ["--api", "none", "--bind", f"udpin:127.0.0.1:{port}"]
+        url = f"udpout:127.0.0.1:{port}"
     else:
-        link, url = [], None
+        mock_link, url = [], None
     mock = mock_factory("--config", str(CONFIG), "--lockstep", "--period", "0.002",
-                        "--lockstep-timeout", "5", *link)  # fmt: skip
+                        "--lockstep-timeout", "5", *mock_link)  # fmt: skip
     run = tmp_path / "run"
     code, seen = run_companion(
         "fly", "--connect", url or f"udpin:127.0.0.1:{mock.api_port}", "--lockstep",
@@ -94,10 +100,11 @@ def test_trajectory_flight_equals_its_offline_replay(mock_factory, tmp_path, kin
     assert metrics["rms_error_m"] < 0.07 and metrics["max_error_m"] < 0.2  # 0.056 / 0.15, 0.11
 
 
-def test_tcp_link_flies_the_same_hover(mock_factory, tmp_path):
-    code, seen, run = fly_lockstep(mock_factory, tmp_path, "hover", 3.0, tcp=True)
+@pytest.mark.parametrize("link", ["tcp", "udpout"])
+def test_tcp_and_udpout_links_fly_the_same_hover(mock_factory, tmp_path, link):
+    code, seen, run = fly_lockstep(mock_factory, tmp_path, "hover", 3.0, link=link)
     assert code == 0, "\n".join(seen)
-    assert any("connected to px4" in line for line in seen), "\n".join(seen)
+    assert any(f"connected to px4 1.14.0 sysid 1 on {link}:" in line for line in seen), seen
     log, metrics, mirror = mirrored(run, "hover", 3.0)
     np.testing.assert_array_equal(mirror.wrench, log["wrench"])  # bit for bit over TCP too
     assert metrics["rms_error_m"] < 0.05
