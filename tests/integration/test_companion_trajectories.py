@@ -1,11 +1,12 @@
-"""The other trajectories, a TCP and a serial link, flown for real against ``sitl-mock --lockstep``.
+"""The other trajectories and links, flown for real against ``sitl-mock --lockstep``.
 
 figure8 and a waypoint CSV in the NED frame: the companion's flight equals the offline
 replay (``experiments.mirror``) of the same trajectory exactly, as the helix does in
 ``test_companion_lockstep.py``, so the trajectory the companion builds from the command
-line is the one the offline code flies. TCP: the same flight with the mock listening on
-``tcpin`` and the companion connecting with ``tcp:`` (mavutil's TCP path, not the UDP fast
-path); serial (``DEVICE,BAUD``): through a pseudo-terminal bridged to the mock's UDP link.
+line is the one the offline code flies. Links: the mock listening on ``tcpin`` and the
+companion connecting with ``tcp:`` (mavutil's TCP path, not the UDP fast path); the mock
+listening on ``udpin`` and the companion sending first with ``udpout:``; serial
+(``DEVICE,BAUD``) through a pseudo-terminal bridged to the mock's UDP link.
 """
 
 from __future__ import annotations
