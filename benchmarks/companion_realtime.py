@@ -12,6 +12,8 @@ sample and not answered in time); ``late_samples`` counts the samples that came 
 1.5 periods after the previous one (the mock's pacing, not a companion miss), and ``mock``
 is the mock's own view (``sitl-mock --stats``): the deviation of its exchange period and
 the share of its exchanges more than 1.5 periods after the previous one.
+``arrival_to_controller_ms`` and ``controller_to_sent_ms`` split the latency at the moment
+the controller starts on the sample (p50 / p99 over the tracking part).
 ``--rt-priority N`` runs both the companion and the mock under SCHED_FIFO priority N
 (root or CAP_SYS_NICE): on a loaded machine the normal scheduler wakes either one up
 milliseconds late now and then.
@@ -24,6 +26,7 @@ import json
 import os
 import platform
 import tempfile
+import time
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -31,8 +34,21 @@ os.environ.setdefault("MAVLINK20", "1")
 import numpy as np
 
 from adrc_companion.config import load_config
-from adrc_companion.runtime.loop import FlyOptions, flight_log, fly
+from adrc_companion.runtime.loop import Flight, FlyOptions, flight_log, fly
 from sitl_mock.process import MockProcess
+
+
+def time_the_controller(split: list[tuple[float, float]]) -> None:
+    """Wrap ``Flight._fly`` to note, per sample, (arrival -> the controller starts, the
+    controller starts -> setpoint sent) in s: where the latency goes."""
+    step = Flight._fly
+
+    def timed(self, s, dt, now):
+        start = time.monotonic()
+        step(self, s, dt, now)
+        split.append((start - s.received, self.last_send - start))
+
+    Flight._fly = timed
 
 
 def main() -> None:
@@ -44,6 +60,8 @@ def main() -> None:
                     help="SCHED_FIFO priority of the companion and the mock (0: off)")  # fmt: skip
     args = ap.parse_args()
     cfg = load_config()
+    split: list[tuple[float, float]] = []
+    time_the_controller(split)
     rt = ["--rt-priority", str(args.rt_priority)] if args.rt_priority else []
     mock = MockProcess("--period", f"{1.0 / args.rate:g}", "--stats", *rt, config=cfg.source,
                        gcs=False)  # fmt: skip
@@ -68,6 +86,9 @@ def main() -> None:
         late = latency > nominal
         # arrival = sent - latency, and period_s is the time between sends
         arrival_gaps = log.period_s[track][1:] - latency[1:] + latency[:-1]
+        wait, work = np.array(split[-int(np.sum(track)) :]).T * 1e3
+        out["arrival_to_controller_ms"] = {"p50": np.median(wait), "p99": np.percentile(wait, 99)}
+        out["controller_to_sent_ms"] = {"p50": np.median(work), "p99": np.percentile(work, 99)}
         out["misses"] = {
             "late_answers": int(np.sum(late)),
             "superseded_late": int(np.sum(log.missed[track]) - np.sum(late)),
