@@ -12,7 +12,8 @@ FLY_EPILOG = """examples:
   adrc-companion fly --connect /dev/ttyACM0,921600 --output attitude --rate 250
   adrc-companion fly --connect udpin:127.0.0.1:14540 --lockstep        # sitl-mock --lockstep
 exit codes: 0 flown and landed (also after Ctrl-C / SIGTERM), 1 the autopilot refused,
-2 usage or connection error, 3 another client took control, 4 persistent fault (HOLD asked)
+2 usage or connection error, 3 another client took control, 4 persistent fault (HOLD asked),
+5 internal error (HOLD asked, traceback on stderr, run folder written)
 """
 DEMO_EPILOG = """examples:
   adrc-companion demo                        # lockstep, torque-level pipeline, < 30 s
@@ -72,6 +73,7 @@ def add_parsers(sub) -> None:
                    help="run the loop under SCHED_FIFO priority N (1..99; root or CAP_SYS_NICE; "
                    "default 0: the normal scheduler)")  # fmt: skip
     f.add_argument("--inject-nan-at", type=float, help=argparse.SUPPRESS)  # test hook
+    f.add_argument("--inject-error-at", type=float, help=argparse.SUPPRESS)  # test hook
     d = sub.add_parser(
         "demo",
         help="sitl-mock + the helix over MAVLink, IAE beside the offline run (< 30 s)",
@@ -114,7 +116,8 @@ def run_fly(cfg, args) -> int:
         rate_hz=args.rate, output=args.output, autopilot=args.autopilot,
         lockstep=args.lockstep, log_dir=None, controller=args.controller,
         takeoff_s=args.takeoff, stale_s=args.stale_timeout, hold_after_s=args.hold_after,
-        inject_nan_at=args.inject_nan_at, rt_priority=args.rt_priority,
+        inject_nan_at=args.inject_nan_at, inject_error_at=args.inject_error_at,
+        rt_priority=args.rt_priority,
     )  # fmt: skip
     try:
         from ..link.connection import LinkError, parse_url

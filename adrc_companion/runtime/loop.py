@@ -24,7 +24,9 @@ change or disarm), or a persistent fault made the companion ask for HOLD.
 
 Exit codes: 0 flown (or landed after SIGINT/SIGTERM), 1 the autopilot refused or the
 flight could not start, 2 a usage error (bad URL, no heartbeat, unsupported output),
-3 another client took control, 4 a persistent fault (the companion asked to hold).
+3 another client took control, 4 a persistent fault (the companion asked to hold),
+5 an internal error (a bug: the traceback goes to stderr, the companion asks a flying
+vehicle to hold, and the run folder is still written).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from __future__ import annotations
 import math
 import signal
 import time
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -62,7 +65,7 @@ RATE_OUTPUT_GAIN, CLIMB_GAIN = 6.0, 1.0
 TAKEOFF_TIMEOUT_S, TAKEOFF_MIN_SPEED = 10.0, 0.25
 #: Ground-station-visible EXTENDED_SYS_STATE.landed_state value for "on ground".
 LANDED_ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
-EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TAKEN, EXIT_FAULT = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TAKEN, EXIT_FAULT, EXIT_INTERNAL = 0, 1, 2, 3, 4, 5
 
 PARAMS_PX4 = ["MPC_THR_HOVER", "COM_OF_LOSS_T", "MOCK_THR_FS"]
 PARAMS_MOCK = ["MOCK_TRQ_FS_R", "MOCK_TRQ_FS_P", "MOCK_TRQ_FS_Y"]
@@ -98,6 +101,7 @@ class FlyOptions:
     land_timeout_s: float = 60.0
     rt_priority: int = 0  # SCHED_FIFO priority of the loop (0: the normal scheduler)
     inject_nan_at: float | None = None  # test hook: NaN torque from this flight time (s)
+    inject_error_at: float | None = None  # test hook: an exception in the loop at this time (s)
     quiet: bool = False
 
 
@@ -390,6 +394,10 @@ class Flight:
             self.exit_code, self.message = exc.code, str(exc)
         except KeyboardInterrupt:
             self.exit_code, self.message = EXIT_OK, "second signal: stopped at once"
+        except Exception as exc:  # a bug: leave the vehicle safe, keep the log, report it
+            traceback.print_exc()
+            self.exit_code = EXIT_INTERNAL
+            self.message = f"internal error ({type(exc).__name__}: {exc}); {self._secure()}"
         finally:
             for s, handler in old.items():
                 signal.signal(s, handler)
@@ -680,6 +688,8 @@ class Flight:
         internals = np.array(self.ctrl.internals, dtype=float)
         if self.opts.inject_nan_at is not None and tau >= self.opts.inject_nan_at:
             wrench[1] = math.nan  # test hook: a controller that produces NaN
+        if self.opts.inject_error_at is not None and tau >= self.opts.inject_error_at:
+            raise RuntimeError("injected fault (test hook)")
         msg, setpoint, saturated, fault = self._encode(s, wrench, internals)
         persistent = self.latch.update(fault, now)
         is_safe = fault is not None
@@ -828,6 +838,22 @@ class Flight:
         self.phase = "stopped"
         if not ok:
             self.say("no answer to the hold request (link silent); stopped commanding")
+
+    def _secure(self) -> str:
+        """After an internal error: ask a flying vehicle to hold, disarm one on the ground;
+        returns what was done (never raises: the link itself may be what failed)."""
+        try:
+            hb = self.link.heartbeat if self.link is not None else None
+            if hb is None or not hb.armed:
+                return "the vehicle was not armed"
+            if self.phase in ("fly", "land", "stopped"):
+                self._request("hold")
+                ok = self.link.wait(self._hold_acked, 2.0)
+                return "the autopilot holds position" if ok else "no answer to the hold request"
+            self.link.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
+            return "disarm requested"
+        except Exception as exc:
+            return f"could not command the autopilot ({exc}); its offboard-loss failsafe acts"
 
     def _hold_acked(self) -> bool:
         return mavlink.MAV_CMD_DO_SET_MODE in self.link.acks

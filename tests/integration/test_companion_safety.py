@@ -255,3 +255,26 @@ def test_actuator_output_on_a_px4_is_refused_not_flown_blind(tmp_path):
     assert "PX4 1.14 decodes and ignores SET_ACTUATOR_CONTROL_TARGET" in text, text
     assert "--output attitude" in text and "Traceback" not in text
     assert "armed" not in text.lower()
+
+
+def test_an_internal_error_asks_to_hold_and_keeps_the_run_folder(mock_factory, tmp_path):
+    """A bug in the loop (an exception, injected by a test hook 1 s into the flight): the
+    companion asks the vehicle to hold, writes the run folder and exits 5, reporting it."""
+    mock, proc, run = start(mock_factory, tmp_path, "--duration", "30",
+                            "--inject-error-at", "1.0")  # fmt: skip
+    gcs = Gcs(mock.gcs_port)
+    seen: list[str] = []
+    try:
+        code = finish(proc, 40.0, seen)
+        text = "\n".join(seen)
+        assert code == 5, text
+        assert "internal error (RuntimeError: injected fault (test hook))" in text, text
+        assert "the autopilot holds position" in text, text
+        hb = gcs.recv("HEARTBEAT", 5.0, lambda m: px4_mode(m) == (4, 3))
+        assert hb is not None, "vehicle not in AUTO.LOITER"
+    finally:
+        gcs.close()
+        stop(proc)
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["companion"]["exit_code"] == 5
+    assert (run / "mavlink.tlog").stat().st_size > 0 and (run / "log.npz").exists()
