@@ -114,36 +114,21 @@ def state_from_ned(
     rates_frd: np.ndarray,
 ) -> np.ndarray:
     """The controller's state (12,) from NED position and velocity, FRD-in-NED Euler angles
-    (rad) and FRD body rates (rad/s)."""
+    (rad) and FRD body rates (rad/s). On Python floats: it runs on every telemetry sample."""
     phi, theta, psi = paper_euler_from_ned(*euler_ned)
-    eta_dot = euler_rates(phi, theta, flip(rates_frd))
-    return np.concatenate([flip(position_ned), flip(velocity_ned), [phi, theta, psi], eta_dot])
+    x, y, z = (float(v) for v in position_ned)
+    vx, vy, vz = (float(v) for v in velocity_ned)
+    p, q, r = (float(v) for v in rates_frd)
+    eta_dot = euler_rates(phi, theta, (p, -q, -r)).tolist()  # FRD -> FLU
+    return np.array([x, -y, -z, vx, -vy, -vz, phi, theta, psi, *eta_dot])
 
 
 def state_from_odometry(
     position_ned: np.ndarray, q: np.ndarray, velocity_frd: np.ndarray, rates_frd: np.ndarray
 ) -> np.ndarray:
-    """State (12,) from ODOMETRY (frame LOCAL_NED, child BODY_FRD): velocity in body FRD.
-
-    Runs on every sample: ``state_from_ned(position_ned, dcm_from_quat(q) @ velocity_frd,
-    euler_from_quat(q), rates_frd)`` written out on Python floats, the same values bit for
-    bit (the rotation stays numpy's product).
-    """
-    q = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+    """State (12,) from ODOMETRY (frame LOCAL_NED, child BODY_FRD): velocity in body FRD."""
     velocity_ned = dcm_from_quat(q) @ np.asarray(velocity_frd, dtype=float)
-    roll, pitch, yaw = euler_from_quat(q)
-    phi, theta, psi = paper_euler_from_ned(roll, pitch, yaw)
-    px, py, pz = float(position_ned[0]), float(position_ned[1]), float(position_ned[2])
-    vx, vy, vz = velocity_ned.tolist()
-    p, q_, r = float(rates_frd[0]), -float(rates_frd[1]), -float(rates_frd[2])  # FRD -> FLU
-    # euler_rates(phi, theta, (p, q_, r)), inline
-    sf, cf = math.sin(phi), math.cos(phi)
-    ct = math.cos(theta)
-    tt = math.tan(theta)
-    return np.array(
-        [px, -py, -pz, vx, -vy, -vz, phi, theta, psi,
-         p + (sf * q_ + cf * r) * tt, cf * q_ - sf * r, (sf * q_ + cf * r) / ct]
-    )  # fmt: skip
+    return state_from_ned(position_ned, velocity_ned, euler_from_quat(q), rates_frd)
 
 
 def ned_from_state(state: np.ndarray) -> dict[str, np.ndarray]:
