@@ -47,7 +47,7 @@ from sitl_mock.scheduling import use_rt_priority
 from .. import frames
 from ..config import Config
 from ..control.baselines import CONTROLLERS
-from ..control.cascade import COLUMN, INTERNALS, CascadeController, external_vertical
+from ..control.cascade import COLUMN, CascadeController, external_vertical
 from ..link import connection as conn_mod
 from ..link import setpoints as sp
 from ..link.connection import ARDUPILOT, PX4, Link, LinkError, mode_name
@@ -124,24 +124,15 @@ class Recorder:
     safe: list = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        n_int = len(INTERNALS)
-        shapes = {"state": 12, "reference": 4, "wrench": 4, "setpoint": 4, "saturated": 4}
-        out: dict[str, np.ndarray] = {}
-        for name, values in self.__dict__.items():
-            if name == "internals":
-                out[name] = np.array(values, dtype=float).reshape(len(values), n_int)
-            elif name in shapes:
-                dtype = bool if name == "saturated" else float
-                out[name] = np.array(values, dtype=dtype).reshape(len(values), shapes[name])
-            elif name in ("missed", "skipped"):
-                out[name] = np.array(values, dtype=int)
-            elif name == "safe":
-                out[name] = np.array(values, dtype=bool)
-            elif name == "segment":
-                out[name] = np.array(values, dtype="U8")
-            else:
-                out[name] = np.array(values, dtype=float)
-        return out
+        """Each list as an array of shape (rows, *the FlightLog field's shape)."""
+        from .runlog import FIELD_SHAPES
+
+        shapes = {**FIELD_SHAPES, "segment": (), "safe": ()}
+        dtypes = {"saturated": bool, "safe": bool, "missed": int, "skipped": int, "segment": "U8"}
+        return {
+            name: np.array(values, dtype=dtypes.get(name, float)).reshape(-1, *shapes[name])
+            for name, values in vars(self).items()
+        }
 
 
 class FlightError(Exception):
@@ -194,9 +185,10 @@ class Flight:
         self.prev_us: int | None = None
         self.last_sample: Sample | None = None
         self.last_send = 0.0
-        self.last_msg: Any = None
         self.warm_start_us: int | None = None
         self.pending: str | None = None  # "mode", "arm", "takeoff", "land", "disarm"
+        self.accepted: set[str] = set()  # the requests the autopilot accepted
+        self.awaiting_takeoff = False  # ArduPilot's own take-off runs
         self.pending_at = 0.0
         self.tries = 0
         self.engaged_at = 0.0
@@ -208,11 +200,7 @@ class Flight:
         self.next_hb_request = 0.0
         self.stale_reported = False
         self.fault_reported = ""
-        self.samples_seen = 0
         self.repeated = 0
-        self.sent_setpoints = 0
-        self.saturation_events = 0
-        self.t_start_wall = time.monotonic()
 
     # ------------------------------------------------------------------ output
 
@@ -451,11 +439,8 @@ class Flight:
 
     def _on_sample(self, s: Sample) -> None:
         now = time.monotonic()
-        self.samples_seen += 1
         if self.prev_us is not None and s.t_us <= self.prev_us:
             self.repeated += 1  # a repeated or out-of-order sample: never stepped twice
-            if self.opts.lockstep and s.t_us == self.prev_us:
-                return
             return
         if self.watchdog.fresh(now) and self.stale_reported:
             self.say(f"telemetry back (t = {s.t:.3f} s); resuming")
@@ -482,9 +467,7 @@ class Flight:
 
     def _send(self, msg: Any) -> None:
         self.link.send(msg)
-        self.last_msg = msg
         self.last_send = time.monotonic()
-        self.sent_setpoints += 1
 
     def _target(self) -> tuple[int, int]:
         return (self.link.target_system, self.link.target_component or 1)
@@ -511,7 +494,7 @@ class Flight:
             self.autopilot == ARDUPILOT
             and self.output != "actuator"
             and not self.opts.lockstep
-            and (self.pending == "takeoff" or getattr(self, "_awaiting_takeoff", False))
+            and (self.pending == "takeoff" or self.awaiting_takeoff)
         )
 
     # ------------------------------------------------------------------ engage
@@ -525,11 +508,11 @@ class Flight:
         in_mode = hb is not None and self._is_control_mode(hb.custom_mode)
         if self.tries > 6:
             raise FlightError(f"the autopilot refused to engage ({self.message})", EXIT_REFUSED)
-        if not in_mode and self.pending_ok("mode"):
+        if not in_mode and "mode" not in self.accepted:
             self._request("mode")
-        elif not armed and self.pending_ok("arm"):
+        elif not armed and "arm" not in self.accepted:
             self._request("arm")
-        elif armed and getattr(self, "_done_arm", False) and self._needs_takeoff():
+        elif armed and "arm" in self.accepted and self._needs_takeoff():
             self._request("takeoff")  # the first NAV_TAKEOFF went unanswered: again
 
     def _needs_takeoff(self) -> bool:
@@ -537,12 +520,8 @@ class Flight:
         return (
             self.autopilot == ARDUPILOT
             and self.output != "actuator"
-            and not getattr(self, "_done_takeoff", False)
+            and "takeoff" not in self.accepted
         )
-
-    def pending_ok(self, what: str) -> bool:
-        done = getattr(self, f"_done_{what}", False)
-        return not done
 
     def _request(self, what: str) -> None:
         link = self.link
@@ -598,10 +577,8 @@ class Flight:
         if result != mavlink.MAV_RESULT_ACCEPTED:
             self.message = f"{what} refused (MAV_RESULT {result})"
             self.say(self.message)
-            if what in ("land", "disarm", "hold"):
-                return
             return
-        setattr(self, f"_done_{what}", True)
+        self.accepted.add(what)
         if what == "mode" and self.phase == "engage":
             self.say(f"{'OFFBOARD' if self.autopilot == PX4 else 'GUIDED'} accepted")
         elif what == "arm" and self.phase == "engage":
@@ -612,7 +589,7 @@ class Flight:
                 self._engage_now(now)
         elif what == "takeoff":
             self.say("ArduPilot taking off in GUIDED")
-            self._awaiting_takeoff = True
+            self.awaiting_takeoff = True
             self._engage_now(now)
         elif what == "disarm":
             self.say("disarmed")
@@ -634,7 +611,7 @@ class Flight:
         hb = self.link.heartbeat if self.link else None
         if hb is None or self.phase != "fly" or hb.at <= self.engaged_at + 1e-3:
             return
-        if getattr(self, "_awaiting_takeoff", False):
+        if self.awaiting_takeoff:
             return
         if not self._is_control_mode(hb.custom_mode) or not hb.armed:
             what = (
@@ -649,14 +626,14 @@ class Flight:
     # ------------------------------------------------------------------ fly
 
     def _fly(self, s: Sample, dt: float | None, now: float) -> None:
-        if getattr(self, "_awaiting_takeoff", False):
+        if self.awaiting_takeoff:
             target = float(self.trajectory(0.0)[0][2])
             if abs(s.state[2] - target) > 0.15:
                 if self._takeoff_since_us is None:
                     self._takeoff_since_us = s.t_us
                 limit = TAKEOFF_TIMEOUT_S + abs(target) / TAKEOFF_MIN_SPEED
                 if (s.t_us - self._takeoff_since_us) * 1e-6 > limit:
-                    self._awaiting_takeoff = False
+                    self.awaiting_takeoff = False
                     self.exit_code = EXIT_REFUSED
                     self.message = (
                         f"the autopilot's take-off did not reach {target:g} m in {limit:g} s "
@@ -667,7 +644,7 @@ class Flight:
                 if not self._autopilot_takes_off():
                     self._send_idle_hover(s)
                 return
-            self._awaiting_takeoff = False
+            self.awaiting_takeoff = False
             self.engaged_at = now
         if self.engage_us is None:
             self.engage_us = s.t_us
@@ -711,7 +688,6 @@ class Flight:
         skipped = self.decoder.superseded if not self.opts.lockstep else []
         missed = 0 if self.opts.lockstep else int(latency > nominal)
         missed += sum(sent - old.received > nominal for old in skipped)
-        self.saturation_events += int(bool(np.any(saturated)))
         r = self.rec
         r.t.append(s.t)
         r.state.append(s.state)
@@ -898,17 +874,11 @@ class Flight:
 def flight_log(flight: Flight):
     """The flight's ``runlog.FlightLog`` and its per-row segment names (``"takeoff"``,
     ``"track"``, ``"done"``)."""
-    from .runlog import FlightLog
+    from .runlog import FIELD_SHAPES, OUTPUTS, FlightLog
 
     a = flight.rec.arrays()
-    output = flight.output if flight.output in ("actuator", "attitude", "rates") else "actuator"
-    log = FlightLog(
-        t=a["t"], state=a["state"], reference=a["reference"], wrench=a["wrench"],
-        setpoint=a["setpoint"], internals=a["internals"], period_s=a["period_s"],
-        latency_s=a["latency_s"], missed=a["missed"], saturated=a["saturated"], output=output,
-        skipped=a["skipped"],
-    )  # fmt: skip
-    return log, a["segment"]
+    output = flight.output if flight.output in OUTPUTS else "actuator"
+    return FlightLog(**{name: a[name] for name in FIELD_SHAPES}, output=output), a["segment"]
 
 
 def fly(cfg: Config, opts: FlyOptions, extra: dict | None = None):

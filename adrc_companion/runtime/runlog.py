@@ -89,7 +89,7 @@ WRENCH_COLUMNS = ("u_T_N", "tau_phi_N_m", "tau_theta_N_m", "tau_psi_N_m")
 _SETPOINT_UNIT = {"actuator": "norm", "attitude": "rad", "rates": "rad_s"}
 LOOP_COLUMNS = ("period_s", "latency_s", "missed", "skipped", *(f"clip_{c}" for c in CHANNELS))
 #: The array fields of ``FlightLog`` and each one's shape after the row axis.
-_SHAPES = {
+FIELD_SHAPES = {
     "t": (),
     "state": (12,),
     "reference": (4,),
@@ -130,7 +130,7 @@ class FlightLog:
         if self.output not in OUTPUTS:
             raise ValueError(f"FlightLog.output must be one of {OUTPUTS}, got {self.output!r}")
         n = len(self.t)
-        for name, shape in _SHAPES.items():
+        for name, shape in FIELD_SHAPES.items():
             arr = np.asarray(getattr(self, name))
             if arr.shape != (n, *shape):
                 raise ValueError(f"FlightLog.{name} must have shape {(n, *shape)}, got {arr.shape}")
@@ -142,7 +142,7 @@ class FlightLog:
     def select(self, rows: slice | np.ndarray) -> FlightLog:
         """The log of some rows only (a slice, indices or a bool mask), e.g. the tracking
         phase of a flight for ``compute_metrics``."""
-        arrays = {name: getattr(self, name)[rows] for name in _SHAPES}
+        arrays = {name: getattr(self, name)[rows] for name in FIELD_SHAPES}
         return FlightLog(**arrays, output=self.output)
 
     def nan_rows(self) -> np.ndarray:
@@ -326,7 +326,7 @@ def _write_config(folder: Path, cfg: Config) -> list[Path]:
 
 def _write_arrays(folder: Path, log: FlightLog) -> list[Path]:
     """``log.npz`` (lossless) and ``log.csv`` (text, header row)."""
-    arrays = {name: getattr(log, name) for name in _SHAPES}
+    arrays = {name: getattr(log, name) for name in FIELD_SHAPES}
     npz = folder / "log.npz"
     np.savez(npz, **arrays, output=np.array(log.output), internals_columns=np.array(INTERNALS))
     table = np.column_stack(
