@@ -7,6 +7,7 @@ link watches (and, for the mode case, takes over).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -42,6 +43,19 @@ def start(mock_factory, tmp_path, *fly_args, lockstep=False):
     return mock, proc, run
 
 
+@contextlib.contextmanager
+def watched_flight(mock_factory, tmp_path, *fly_args):
+    """``start`` a flight and a ground-station client on the mock; on exit the client is
+    closed and the companion stopped (by PID)."""
+    mock, proc, run = start(mock_factory, tmp_path, *fly_args)
+    gcs = Gcs(mock.gcs_port)
+    try:
+        yield mock, proc, run, gcs
+    finally:
+        gcs.close()
+        stop(proc)
+
+
 def flying(proc, seen, timeout=30.0):
     line = wait_line(proc, "flying:", timeout, seen)
     assert line is not None, "\n".join(seen)
@@ -67,10 +81,8 @@ def test_sigint_lands_disarms_flushes_and_exits_0(mock_factory, tmp_path):
 
 
 def test_kill9_leaves_the_offboard_loss_failsafe_to_act(mock_factory, tmp_path):
-    mock, proc, _ = start(mock_factory, tmp_path, "--duration", "30")
-    gcs = Gcs(mock.gcs_port)
     seen: list[str] = []
-    try:
+    with watched_flight(mock_factory, tmp_path, "--duration", "30") as (_, proc, _, gcs):
         flying(proc, seen)
         time.sleep(1.5)
         hb = gcs.latest("HEARTBEAT", 3.0)
@@ -81,16 +93,11 @@ def test_kill9_leaves_the_offboard_loss_failsafe_to_act(mock_factory, tmp_path):
         assert text is not None, "no offboard-loss failsafe"
         hb = gcs.latest("HEARTBEAT", 3.0)
         assert hb is not None and px4_mode(hb)[0] != 6
-    finally:
-        gcs.close()
-        stop(proc)
 
 
 def test_mode_change_by_a_ground_station_stops_commanding(mock_factory, tmp_path):
-    mock, proc, _ = start(mock_factory, tmp_path, "--duration", "30")
-    gcs = Gcs(mock.gcs_port)
     seen: list[str] = []
-    try:
+    with watched_flight(mock_factory, tmp_path, "--duration", "30") as (_, proc, _, gcs):
         flying(proc, seen)
         time.sleep(1.5)
         assert gcs.heartbeat() is not None
@@ -108,9 +115,6 @@ def test_mode_change_by_a_ground_station_stops_commanding(mock_factory, tmp_path
         time.sleep(1.0)
         hb = gcs.latest("HEARTBEAT", 3.0)
         assert hb is not None and px4_mode(hb) == (3, 0)
-    finally:
-        gcs.close()
-        stop(proc)
 
 
 @pytest.mark.parametrize("lockstep", [False, True], ids=["realtime", "lockstep"])
@@ -138,10 +142,9 @@ def test_stale_telemetry_safe_command_then_resume(mock_factory, tmp_path, lockst
 
 
 def test_persistent_stale_telemetry_asks_to_hold(mock_factory, tmp_path):
-    mock, proc, _ = start(mock_factory, tmp_path, "--duration", "30", "--hold-after", "0.5")
-    gcs = Gcs(mock.gcs_port)
     seen: list[str] = []
-    try:
+    flight = watched_flight(mock_factory, tmp_path, "--duration", "30", "--hold-after", "0.5")
+    with flight as (mock, proc, _, gcs):
         flying(proc, seen)
         time.sleep(1.0)
         os.kill(mock.proc.pid, signal.SIGSTOP)
@@ -156,9 +159,6 @@ def test_persistent_stale_telemetry_asks_to_hold(mock_factory, tmp_path):
         assert "Traceback" not in text
         hb = gcs.recv("HEARTBEAT", 5.0, lambda m: px4_mode(m) == (4, 3))
         assert hb is not None, "vehicle not in AUTO.LOITER"
-    finally:
-        gcs.close()
-        stop(proc)
 
 
 def test_nan_in_the_controller_output_is_never_sent(mock_factory, tmp_path):
@@ -260,11 +260,9 @@ def test_actuator_output_on_a_px4_is_refused_not_flown_blind(tmp_path):
 def test_an_internal_error_asks_to_hold_and_keeps_the_run_folder(mock_factory, tmp_path):
     """A bug in the loop (an exception, injected by a test hook 1 s into the flight): the
     companion asks the vehicle to hold, writes the run folder and exits 5, reporting it."""
-    mock, proc, run = start(mock_factory, tmp_path, "--duration", "30",
-                            "--inject-error-at", "1.0")  # fmt: skip
-    gcs = Gcs(mock.gcs_port)
     seen: list[str] = []
-    try:
+    flight = watched_flight(mock_factory, tmp_path, "--duration", "30", "--inject-error-at", "1.0")
+    with flight as (_, proc, run, gcs):
         code = finish(proc, 40.0, seen)
         text = "\n".join(seen)
         assert code == 5, text
@@ -272,9 +270,6 @@ def test_an_internal_error_asks_to_hold_and_keeps_the_run_folder(mock_factory, t
         assert "the autopilot holds position" in text, text
         hb = gcs.recv("HEARTBEAT", 5.0, lambda m: px4_mode(m) == (4, 3))
         assert hb is not None, "vehicle not in AUTO.LOITER"
-    finally:
-        gcs.close()
-        stop(proc)
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["companion"]["exit_code"] == 5
     assert (run / "mavlink.tlog").stat().st_size > 0 and (run / "log.npz").exists()

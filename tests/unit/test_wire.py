@@ -14,6 +14,7 @@ from pymavlink.dialects.v20 import all as mav_all
 from pymavlink.dialects.v20 import ardupilotmega as apm
 
 from sitl_mock import wire
+from sitl_mock.process import free_udp_port
 
 DIALECTS = [pytest.param(apm, id="ardupilotmega"), pytest.param(mav_all, id="all")]
 NAN = math.nan
@@ -170,10 +171,7 @@ def test_link_reads_and_answers_as_pymavlink_would():
 
     from adrc_companion.link.connection import Link
 
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     link = Link(f"udpin:127.0.0.1:{port}")
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sender.bind(("127.0.0.1", 0))
@@ -227,10 +225,7 @@ def test_link_stamps_a_datagram_with_its_arrival_not_its_reading():
 
     from adrc_companion.link.connection import Link
 
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     link = Link(f"udpin:127.0.0.1:{port}")
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
