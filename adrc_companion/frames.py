@@ -90,7 +90,7 @@ def body_rates(phi: float, theta: float, euler_rates: np.ndarray) -> np.ndarray:
 
 def euler_rates(phi: float, theta: float, omega: np.ndarray) -> np.ndarray:
     """Inverse of Eq. 2 (singular at theta = +-90 deg): Euler rates from body rates."""
-    p, q, r = (float(v) for v in omega)
+    p, q, r = omega
     sf, cf = math.sin(phi), math.cos(phi)
     ct = math.cos(theta)
     tt = math.tan(theta)
@@ -116,18 +116,26 @@ def state_from_ned(
     """The controller's state (12,) from NED position and velocity, FRD-in-NED Euler angles
     (rad) and FRD body rates (rad/s). On Python floats: it runs on every telemetry sample."""
     phi, theta, psi = paper_euler_from_ned(*euler_ned)
-    x, y, z = (float(v) for v in position_ned)
-    vx, vy, vz = (float(v) for v in velocity_ned)
-    p, q, r = (float(v) for v in rates_frd)
+    x, y, z = position_ned
+    vx, vy, vz = velocity_ned
+    p, q, r = rates_frd
     eta_dot = euler_rates(phi, theta, (p, -q, -r)).tolist()  # FRD -> FLU
-    return np.array([x, -y, -z, vx, -vy, -vz, phi, theta, psi, *eta_dot])
+    return np.array([x, -y, -z, vx, -vy, -vz, phi, theta, psi, *eta_dot], dtype=float)
 
 
 def state_from_odometry(
     position_ned: np.ndarray, q: np.ndarray, velocity_frd: np.ndarray, rates_frd: np.ndarray
 ) -> np.ndarray:
-    """State (12,) from ODOMETRY (frame LOCAL_NED, child BODY_FRD): velocity in body FRD."""
-    velocity_ned = dcm_from_quat(q) @ np.asarray(velocity_frd, dtype=float)
+    """State (12,) from ODOMETRY (frame LOCAL_NED, child BODY_FRD): velocity in body FRD,
+    turned to NED by ``dcm_from_quat(q)`` (written out: this runs on every sample)."""
+    w, x, y, z = q
+    s = 2.0 / (w * w + x * x + y * y + z * z)
+    u, v, t = velocity_frd
+    velocity_ned = (
+        (1 - s * (y * y + z * z)) * u + s * (x * y - w * z) * v + s * (x * z + w * y) * t,
+        s * (x * y + w * z) * u + (1 - s * (x * x + z * z)) * v + s * (y * z - w * x) * t,
+        s * (x * z - w * y) * u + s * (y * z + w * x) * v + (1 - s * (x * x + y * y)) * t,
+    )
     return state_from_ned(position_ned, velocity_ned, euler_from_quat(q), rates_frd)
 
 

@@ -1,6 +1,7 @@
 """Lockstep flight speed as a multiple of real time (companion + sitl-mock, loopback).
 
-Run: ``python benchmarks/companion_lockstep_speed.py [--rate 500] [--seconds 20] [--repeat N]``.
+Run: ``python benchmarks/companion_lockstep_speed.py [--rate 500] [--seconds 20] [--repeat N]
+[--busy-poll]``.
 Flies the helix with the torque-level pipeline against ``sitl-mock --lockstep --period
 1/rate``; speed = simulated time of the flight part / its wall time (the sum of the loop
 periods), the mean time per exchange on the companion's side and on the vehicle's, plus
@@ -8,6 +9,8 @@ the same for a trivial client (the mock alone) for comparison. With
 ``--repeat N`` the flight and the trivial client run N times (alternating) and the median is
 printed beside the runs. On a shared virtual machine the figures move with its load: ``load``
 is the 1-minute load average and ``steal_cpus`` the CPU time the hypervisor took meanwhile.
+``--busy-poll`` runs the companion, the mock and the trivial client waiting spinning, not
+asleep (each keeps a CPU busy; ``sitl_mock.scheduling.wait_readable``).
 """
 
 from __future__ import annotations
@@ -29,17 +32,20 @@ from pymavlink import mavutil
 from adrc_companion.config import load_config
 from adrc_companion.runtime.loop import FlyOptions, flight_log, fly
 from sitl_mock.process import MockProcess
+from sitl_mock.scheduling import wait_readable
 
 
-def trivial(period: float, exchanges: int) -> float:
+def trivial(period: float, exchanges: int, busy: list[str]) -> float:
     """Exchanges/s of a client that answers each sample with zeros (the mock's own ceiling)."""
-    mock = MockProcess("--lockstep", "--period", f"{period:g}", gcs=False)
+    mock = MockProcess("--lockstep", "--period", f"{period:g}", *busy, gcs=False)
     conn = mavutil.mavlink_connection(mock.url, source_system=255)
     try:
         last, n, t0 = -1, 0, None
         deadline = time.monotonic() + 60
         while n < exchanges and time.monotonic() < deadline:
-            odo = conn.recv_match(type="ODOMETRY", blocking=True, timeout=1.0)
+            if busy and not wait_readable([conn.port], 1.0, spin=True):
+                continue
+            odo = conn.recv_match(type="ODOMETRY", blocking=not busy, timeout=1.0)
             if odo is None or odo.time_usec <= last:
                 continue
             last = odo.time_usec
@@ -61,16 +67,17 @@ def steal_s() -> float:
         return float("nan")
 
 
-def flight(cfg, rate: float, seconds: float) -> dict:
+def flight(cfg, rate: float, seconds: float, busy: list[str]) -> dict:
     """One lockstep flight of ``seconds``: its speed and loop figures."""
     period = 1.0 / rate
     mock = MockProcess("--lockstep", "--period", f"{period:g}", "--lockstep-timeout", "5",
-                       config=cfg.source, gcs=False)  # fmt: skip
+                       *busy, config=cfg.source, gcs=False)  # fmt: skip
     t0, s0 = time.monotonic(), steal_s()
     try:
         folder = Path(tempfile.mkdtemp(prefix="companion_ls_"))
         opts = FlyOptions(connect=mock.url, duration=seconds, rate_hz=rate,
-                          lockstep=True, log_dir=folder, quiet=True)  # fmt: skip
+                          lockstep=True, log_dir=folder, quiet=True,
+                          busy_poll=bool(busy))  # fmt: skip
         code, flown, _ = fly(cfg, opts)
     finally:
         mock.stop()
@@ -93,18 +100,20 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=500.0)
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=1, help="runs (median printed)")
+    ap.add_argument("--busy-poll", action="store_true", help="all wait spinning, not asleep")
     args = ap.parse_args()
     cfg = load_config()
     period = 1.0 / args.rate
     runs, bases = [], []
     for _ in range(max(args.repeat, 1)):
-        runs.append(flight(cfg, args.rate, args.seconds))
-        bases.append(trivial(period, 3000))
+        busy = ["--busy-poll"] if args.busy_poll else []
+        runs.append(flight(cfg, args.rate, args.seconds, busy))
+        bases.append(trivial(period, 3000, busy))
     speeds = [r["speed_x_real_time"] for r in runs]
     base = statistics.median(bases)
     out = {
         "machine": f"{platform.machine()} {os.cpu_count()} cpus",
-        "exit": max(r["exit"] for r in runs), "rate_hz": args.rate,
+        "exit": max(r["exit"] for r in runs), "rate_hz": args.rate, "busy_poll": args.busy_poll,
         "sim_s": runs[0]["sim_s"], "wall_s": statistics.median(r["wall_s"] for r in runs),
         "speed_x_real_time": statistics.median(speeds),
         "mock_alone_exchanges_per_s": base, "mock_alone_x_real_time": base * period,

@@ -1,7 +1,7 @@
 """Real-time companion loop against sitl-mock: period, telemetry-to-setpoint latency, misses.
 
 Run: ``python benchmarks/companion_realtime.py [--rate 500] [--seconds 20] [--output actuator]
-[--rt-priority N]``.
+[--rt-priority N] [--busy-poll]``.
 Starts ``sitl-mock`` in real time with ``--period 1/rate`` on free loopback ports, flies
 ``hover`` for ``--seconds`` after the take-off and prints the ``loop`` metrics of the run
 (over the tracking part): period p50/p99 (between setpoints sent), latency p50/p99 (the
@@ -16,7 +16,10 @@ the share of its exchanges more than 1.5 periods after the previous one.
 the controller starts on the sample (p50 / p99 over the tracking part).
 ``--rt-priority N`` runs both the companion and the mock under SCHED_FIFO priority N
 (root or CAP_SYS_NICE): on a loaded machine the normal scheduler wakes either one up
-milliseconds late now and then.
+milliseconds late now and then. ``--busy-poll`` runs the companion with ``--busy-poll`` (it
+keeps a CPU busy waiting, ``sitl_mock.scheduling.wait_readable``); the mock, which stands in
+for the autopilot's own computer, paces as usual (spinning too, the two would hold both CPUs
+of a 2-CPU machine and every other task would have to preempt one of them).
 """
 
 from __future__ import annotations
@@ -58,6 +61,7 @@ def main() -> None:
     ap.add_argument("--output", default="actuator", choices=("actuator", "attitude"))
     ap.add_argument("--rt-priority", type=int, default=0, metavar="N",
                     help="SCHED_FIFO priority of the companion and the mock (0: off)")  # fmt: skip
+    ap.add_argument("--busy-poll", action="store_true", help="the companion waits spinning")
     args = ap.parse_args()
     cfg = load_config()
     split: list[tuple[float, float]] = []
@@ -70,13 +74,14 @@ def main() -> None:
         folder = Path(tempfile.mkdtemp(prefix="companion_rt_"))
         opts = FlyOptions(connect=mock.url, trajectory="hover", duration=args.seconds,
                           rate_hz=args.rate, output=args.output, log_dir=folder, quiet=True,
-                          takeoff_s=2.0, rt_priority=args.rt_priority)  # fmt: skip
+                          takeoff_s=2.0, rt_priority=args.rt_priority,
+                          busy_poll=args.busy_poll)  # fmt: skip
         code, flight, metrics = fly(cfg, opts)
     finally:
         _, err = mock.stop()
     loop = metrics["loop"] if metrics else {}
     out = {"exit": code, "machine": f"{platform.machine()} {os.cpu_count()} cpus",
-           "rt_priority": args.rt_priority, "load": os.getloadavg()[0],
+           "rt_priority": args.rt_priority, "busy_poll": args.busy_poll, "load": os.getloadavg()[0],
            "samples": metrics and metrics["samples"], **loop}  # fmt: skip
     if flight.rec.t:
         log, segment = flight_log(flight)

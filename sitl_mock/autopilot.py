@@ -35,9 +35,14 @@ def denormalise(controls: np.ndarray, params: ParamTable) -> np.ndarray:
     ``torque_frd = controls[:3] * MOCK_TRQ_FS_{R,P,Y}`` (N m) and
     ``thrust = controls[3] * MOCK_THR_FS`` (N); values outside the ranges are clipped.
     """
-    c = np.asarray(controls, dtype=float)
-    torque = np.clip(c[:3], -1.0, 1.0) * torque_full_scale(params)
-    return wrench_frd_to_flu(min(max(c[3], 0.0), 1.0) * params["MOCK_THR_FS"], torque)
+    # Floats, not arrays: this runs at every plant step. FRD -> FLU negates pitch and yaw.
+    roll, pitch, yaw, throttle = np.asarray(controls, dtype=float).tolist()
+    return np.array([
+        min(max(throttle, 0.0), 1.0) * params["MOCK_THR_FS"],
+        min(max(roll, -1.0), 1.0) * params["MOCK_TRQ_FS_R"],
+        -(min(max(pitch, -1.0), 1.0) * params["MOCK_TRQ_FS_P"]),
+        -(min(max(yaw, -1.0), 1.0) * params["MOCK_TRQ_FS_Y"]),
+    ])  # fmt: skip
 
 
 def torque_full_scale(params: ParamTable) -> np.ndarray:

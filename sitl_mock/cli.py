@@ -72,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rt-priority", type=int, default=0, metavar="N",
                    help="real-time pacing under SCHED_FIFO priority N (1..99; needs root or "
                         "CAP_SYS_NICE; default 0: the normal scheduler)")  # fmt: skip
+    p.add_argument("--busy-poll", action="store_true",
+                   help="wait for setpoints and ticks spinning, not asleep: one CPU busy, the "
+                        "wake-up no longer waits for the scheduler")  # fmt: skip
     return p
 
 
@@ -116,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
             home=args.home,
             stats=args.stats,
             rt_priority=args.rt_priority,
+            busy_poll=args.busy_poll,
         )
         server = Server(opts, vehicle, disturbance)
     except (ConfigError, LinkError, OSError) as exc:

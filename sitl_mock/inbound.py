@@ -31,7 +31,7 @@ _RATE_IGNORE = (
 
 
 def _finite(values: Any) -> bool:
-    return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+    return all(map(math.isfinite, np.asarray(values, dtype=float).ravel().tolist()))
 
 
 def attitude_target(msg: Any, params: ParamTable) -> tuple[AttitudeSetpoint, int] | None:

@@ -1,12 +1,51 @@
-"""Real-time scheduling of this process (Linux SCHED_FIFO), for paced loops.
+"""Scheduling of a paced loop's process: waiting, SCHED_FIFO (Linux), the garbage collector.
+
+A loop that sleeps in ``select`` waits for the kernel and, on a virtual machine, for the
+hypervisor to wake its CPU up: 40-300 µs typically and milliseconds now and then on the
+machine of docs/results.md. ``wait_readable(..., spin=True)`` polls instead and keeps one
+CPU busy for it (the ``--busy-poll`` of both commands).
 
 On a loaded machine the normal scheduler can wake a paced loop milliseconds late now and
 then; a SCHED_FIFO task preempts every normal one. Needs root or CAP_SYS_NICE.
+
+Python's cyclic garbage collector runs whenever enough objects have been allocated, in
+the middle of whatever the loop is doing. In a process that has imported numpy, numba and
+pymavlink a full collection takes 45-70 ms and a young one 0.1-2 ms (measured on the
+companion: the young ones alone were a third of its missed deadlines). ``PacedCollector``
+keeps the collections but moves them to where the loop has time to spare.
 """
 
 from __future__ import annotations
 
+import gc
 import os
+import select
+import time
+from collections.abc import Sequence
+from typing import Any
+
+#: Between polls a spinning wait lets any other runnable task on its CPU go first, so that on
+#: a single CPU it does not hold up the peer it waits for.
+_yield = getattr(os, "sched_yield", lambda: None)
+
+
+def wait_readable(fds: Sequence[Any], timeout: float, spin: bool = False) -> list[Any]:
+    """Those of ``fds`` (sockets or descriptors) readable within ``timeout`` s: ``select``
+    asleep, or with ``spin`` non-blocking ``select`` calls (yielding the CPU in between)
+    until one is readable or the time is up. An error (a closed descriptor) reads as
+    nothing readable."""
+    timeout = max(timeout, 0.0)
+    try:
+        if not spin:
+            return select.select(fds, [], [], timeout)[0]
+        end = time.monotonic() + timeout
+        while True:
+            readable = select.select(fds, [], [], 0.0)[0]
+            if readable or time.monotonic() >= end:
+                return readable
+            _yield()
+    except (OSError, ValueError):
+        return []
 
 
 def use_rt_priority(priority: int) -> str | None:
@@ -16,3 +55,35 @@ def use_rt_priority(priority: int) -> str | None:
     except (AttributeError, OSError) as exc:
         return getattr(exc, "strerror", None) or str(exc)
     return None
+
+
+class PacedCollector:
+    """The garbage collector off a paced loop's hot path (a context manager).
+
+    On entry: one full collection, then ``gc.freeze()`` (everything alive now - modules,
+    compiled code, configuration - is never scanned again) and automatic collection off.
+    The loop calls ``idle()`` where it has slack (just after it answered a sample): it runs
+    the collection automatic collection would have run by now, of the objects made since.
+    On exit the heap is unfrozen and automatic collection restored as it was.
+    """
+
+    def __enter__(self) -> PacedCollector:
+        self._was_enabled = gc.isenabled()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        gc.unfreeze()
+        if self._was_enabled:
+            gc.enable()
+
+    @staticmethod
+    def idle() -> None:
+        """Collect what automatic collection would have collected by now (CPython's rule:
+        the oldest generation whose count is past its threshold, once gen0's is)."""
+        counts, limits = gc.get_count(), gc.get_threshold()
+        if counts[0] <= limits[0]:
+            return
+        gc.collect(2 if counts[2] > limits[2] else 1 if counts[1] > limits[1] else 0)

@@ -19,7 +19,6 @@ scheduler can wake a real-time tick milliseconds late; a real-time task preempts
 
 from __future__ import annotations
 
-import select
 import socket
 import struct
 import sys
@@ -39,7 +38,7 @@ from .links import Link, UdpLink, open_link
 from .logs import Tlog, TruthLog
 from .modes import mode_from_custom
 from .params import ParamTable
-from .scheduling import use_rt_priority
+from .scheduling import PacedCollector, use_rt_priority, wait_readable
 from .simulation import STEP_US, Simulation
 from .telemetry import Home, StreamTable, Telemetry
 from .vehicle import Vehicle
@@ -73,6 +72,7 @@ class ServerOptions:
     home: Home = field(default_factory=Home)
     stats: bool = False
     rt_priority: int = 0
+    busy_poll: bool = False
 
 
 class _Outbox:
@@ -256,11 +256,7 @@ class Server:
         if not self._socket_list:
             time.sleep(max(timeout, 0.0))
             return
-        try:
-            readable, _, _ = select.select(self._socket_list, [], [], max(timeout, 0.0))
-        except (OSError, ValueError):
-            return
-        for sock in readable:
+        for sock in wait_readable(self._socket_list, timeout, self.opts.busy_poll):
             peer = self._by_socket[sock]
             for _ in range(64):  # drain, bounded so a flood cannot starve the simulation
                 data = peer.link.receive(sock)
@@ -422,28 +418,31 @@ class Server:
         now = time.monotonic()
         next_tick, next_beat, last_tick, waited_since = now + wall_period, now, now, now
         self._publish()
-        while not self._stop:
-            now = time.monotonic()
-            if now >= next_beat:
-                self.send(self.telemetry.build(mavlink.MAVLINK_MSG_ID_HEARTBEAT))
-                if self._lock_state == "first":
-                    self.send(self.telemetry.build(mavlink.MAVLINK_MSG_ID_ODOMETRY))
-                next_beat = max(next_beat + 1.0, now + 0.5)
-            if self._step_due(now, next_tick, waited_since):
-                self.sim.advance(self.sim.t_us + self.opts.period_us)
-                self.exchanges += 1
-                self.tick_intervals.append(now - last_tick)
-                last_tick = waited_since = now
-                next_tick = next_tick + wall_period if now - next_tick < 0.25 else now + wall_period
-                self._publish()
-                continue
-            if self._lock_state in ("first", "engaged"):
-                wake = min(next_beat, waited_since + self.opts.lockstep_timeout)
-                if self._lock_state == "first":
-                    wake = next_beat
-            else:
-                wake = min(next_beat, next_tick)
-            self._poll(wake - time.monotonic())
+        with PacedCollector():
+            while not self._stop:
+                now = time.monotonic()
+                if now >= next_beat:
+                    self.send(self.telemetry.build(mavlink.MAVLINK_MSG_ID_HEARTBEAT))
+                    if self._lock_state == "first":
+                        self.send(self.telemetry.build(mavlink.MAVLINK_MSG_ID_ODOMETRY))
+                    next_beat = max(next_beat + 1.0, now + 0.5)
+                if self._step_due(now, next_tick, waited_since):
+                    self.sim.advance(self.sim.t_us + self.opts.period_us)
+                    self.exchanges += 1
+                    self.tick_intervals.append(now - last_tick)
+                    last_tick = waited_since = now
+                    late = now - next_tick
+                    next_tick = next_tick + wall_period if late < 0.25 else now + wall_period
+                    self._publish()
+                    PacedCollector.idle()  # the sample is out: slack until the answer
+                    continue
+                if self._lock_state in ("first", "engaged"):
+                    wake = min(next_beat, waited_since + self.opts.lockstep_timeout)
+                    if self._lock_state == "first":
+                        wake = next_beat
+                else:
+                    wake = min(next_beat, next_tick)
+                self._poll(wake - time.monotonic())
 
     def _step_due(self, now: float, next_tick: float, waited_since: float) -> bool:
         state = self._lock_state

@@ -23,7 +23,6 @@ os.environ.setdefault("MAVLINK20", "1")
 import contextlib
 import math
 import re
-import select
 import socket
 import struct
 import sys
@@ -38,6 +37,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl_mock import wire
+from sitl_mock.scheduling import wait_readable
 
 #: socket(7): the kernel stamps each datagram's arrival (CLOCK_REALTIME, a struct timespec in
 #: an SCM_TIMESTAMPNS message of the same number). Python's socket module does not name it.
@@ -203,17 +203,14 @@ class Link:
             fd = port.fileno() if port is not None and hasattr(port, "fileno") else None
         return fd
 
-    def poll(self, timeout: float) -> int:
-        """Read every waiting message, waiting up to ``timeout`` s for the first; returns
-        how many were read. Never raises for a link error (a silent link reads nothing)."""
+    def poll(self, timeout: float, spin: bool = False) -> int:
+        """Read every waiting message, waiting up to ``timeout`` s for the first (``spin``:
+        busy, see ``sitl_mock.scheduling.wait_readable``); returns how many were read.
+        Never raises for a link error (a silent link reads nothing)."""
         fd = self.fileno()
         n = 0
         if timeout > 0.0 and fd is not None:
-            try:
-                readable, _, _ = select.select([fd], [], [], timeout)
-            except (OSError, ValueError):
-                readable = []
-            if not readable:
+            if not wait_readable([fd], timeout, spin):
                 return 0
         elif timeout > 0.0:
             time.sleep(min(timeout, 0.001))

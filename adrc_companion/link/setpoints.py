@@ -88,14 +88,14 @@ class Normalisation:
 
     def actuator_controls(self, wrench: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
         """Wrench (paper frames) -> (controls (4,) clipped, saturated (4,) bool, in envelope)."""
-        u, tx, ty, tz = (float(v) for v in wrench)
+        u, tx, ty, tz = wrench.tolist()
         fs = self.torque_fs
         # FLU torques -> FRD (frames.torques_frd): (tau_phi, -tau_theta, -tau_psi).
         raw = (tx / fs[0], -ty / fs[1], -tz / fs[2], u / self.thrust_fs)
-        lo = (-1.0, -1.0, -1.0, 0.0)
-        clipped = [min(max(r, a), 1.0) for r, a in zip(raw, lo, strict=True)]
+        clipped = [min(max(raw[0], -1.0), 1.0), min(max(raw[1], -1.0), 1.0),
+                   min(max(raw[2], -1.0), 1.0), min(max(raw[3], 0.0), 1.0)]  # fmt: skip
         saturated = np.array([c != r for c, r in zip(clipped, raw, strict=True)])
-        ok = all(math.isfinite(r) and abs(r) <= ENVELOPE_FACTOR for r in raw)
+        ok = all(abs(r) <= ENVELOPE_FACTOR for r in raw)  # False for NaN and Inf too
         return np.array(clipped), saturated, ok
 
     def wrench_from_controls(self, controls: np.ndarray) -> np.ndarray:
@@ -116,7 +116,7 @@ class Normalisation:
 
 def actuator_message(mav, t_us: int, controls: np.ndarray, target: tuple[int, int]):
     """SET_ACTUATOR_CONTROL_TARGET naming sample ``t_us``."""
-    c = [float(v) for v in controls[:4]] + [0.0] * 4
+    c = np.asarray(controls, dtype=float)[:4].tolist() + [0.0] * 4
     return mav.set_actuator_control_target_encode(t_us, 0, target[0], target[1], c)
 
 

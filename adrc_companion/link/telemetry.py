@@ -81,7 +81,7 @@ class TelemetryDecoder:
         return None
 
     def _push(self, sample: Sample) -> Sample | None:
-        if not np.isfinite(sample.state).all():
+        if not all(map(math.isfinite, sample.state.tolist())):
             self.rejected += 1
             return None
         self.samples.append(sample)
@@ -122,16 +122,19 @@ class TelemetryDecoder:
             Sample(t, int(msg.time_boot_ms) * 1000, state, received, msg.get_type(), t - t_pos)
         )
 
-    def latest(self) -> Sample | None:
-        """The newest sample, emptying the queue; the older ones it drops are left in
+    def next_in_time(self, now: float, window_s: float) -> Sample | None:
+        """The oldest queued sample that can still be answered within ``window_s`` of its
+        arrival, or the newest one; the older ones it passes over are left in
         ``superseded`` (until the next call)."""
-        if not self.samples:
-            self.superseded = []
-            return None
-        s = self.samples.pop()
-        self.superseded = list(self.samples)
-        self.samples.clear()
-        return s
+        passed: list[Sample] = []
+        while self.samples:
+            s = self.samples.popleft()
+            if now - s.received <= window_s or not self.samples:
+                self.superseded = passed
+                return s
+            passed.append(s)
+        self.superseded = passed
+        return None
 
     def next(self) -> Sample | None:
         """The oldest queued sample (lockstep answers each one)."""

@@ -72,6 +72,9 @@ def add_parsers(sub) -> None:
     f.add_argument("--rt-priority", type=int, default=0, metavar="N",
                    help="run the loop under SCHED_FIFO priority N (1..99; root or CAP_SYS_NICE; "
                    "default 0: the normal scheduler)")  # fmt: skip
+    f.add_argument("--busy-poll", action="store_true",
+                   help="wait for telemetry spinning, not asleep: one CPU busy for the flight, "
+                   "the wake-up after each sample no longer waits for the scheduler")  # fmt: skip
     f.add_argument("--inject-nan-at", type=float, help=argparse.SUPPRESS)  # test hook
     f.add_argument("--inject-error-at", type=float, help=argparse.SUPPRESS)  # test hook
     d = sub.add_parser(
@@ -117,7 +120,7 @@ def run_fly(cfg, args) -> int:
         lockstep=args.lockstep, log_dir=None, controller=args.controller,
         takeoff_s=args.takeoff, stale_s=args.stale_timeout, hold_after_s=args.hold_after,
         inject_nan_at=args.inject_nan_at, inject_error_at=args.inject_error_at,
-        rt_priority=args.rt_priority,
+        rt_priority=args.rt_priority, busy_poll=args.busy_poll,
     )  # fmt: skip
     try:
         from ..link.connection import LinkError, parse_url

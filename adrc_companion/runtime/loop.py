@@ -5,13 +5,16 @@ One thread. Each telemetry sample (``link.telemetry``) steps the controller with
 simulated time in lockstep), never the wall clock; the wall clock
 (``time.monotonic``) only measures deadlines, latency and silence.
 
-* Real time (``lockstep=False``): telemetry is requested at ``rate_hz``; the newest
-  sample is answered as soon as it is read. Each sample's deadline is one period after
-  its arrival (the kernel's stamp on UDP, so the time it waited while the companion was
-  busy counts): it is missed when the setpoint answering it, or for a sample superseded
-  by a newer one before it was read, the first setpoint after it, goes out later. A late
-  sample from the autopilot is not the companion's miss (``period_s`` shows it). While
-  no fresh sample comes the last setpoint's safe counterpart is re-sent every period.
+* Real time (``lockstep=False``): telemetry is requested at ``rate_hz``; each sample is
+  answered as soon as it is read. Each sample's deadline is one period after its arrival
+  (the kernel's stamp on UDP, so the time it waited while the companion was busy counts).
+  When several are waiting (the autopilot sent a burst, or the companion was held up),
+  those that can still make their deadline are answered in order, the controller stepping
+  on each; older ones are passed over for the newest (``superseded``). A sample is
+  missed when the setpoint answering it, or for a superseded one the first setpoint after
+  it, goes out later than its deadline. A late sample from the autopilot is not the
+  companion's miss (``period_s`` shows it). While no fresh sample comes the last
+  setpoint's safe counterpart is re-sent every period.
 * Lockstep (``lockstep=True``, against ``sitl-mock --lockstep``): every sample is
   answered, in order, with a setpoint naming its timestamp; the vehicle waits for it,
   so the run is deterministic and as fast as the loop.
@@ -42,7 +45,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sitl_mock.scheduling import use_rt_priority
+from sitl_mock.scheduling import PacedCollector, use_rt_priority
 
 from .. import frames
 from ..config import Config
@@ -65,6 +68,8 @@ RATE_OUTPUT_GAIN, CLIMB_GAIN = 6.0, 1.0
 TAKEOFF_TIMEOUT_S, TAKEOFF_MIN_SPEED = 10.0, 0.25
 #: Ground-station-visible EXTENDED_SYS_STATE.landed_state value for "on ground".
 LANDED_ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+#: Control-group order (roll, pitch, yaw, thrust) -> the log's (thrust, roll, pitch, yaw).
+THRUST_FIRST = np.array([3, 0, 1, 2])
 EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TAKEN, EXIT_FAULT, EXIT_INTERNAL = 0, 1, 2, 3, 4, 5
 
 PARAMS_PX4 = ["MPC_THR_HOVER", "COM_OF_LOSS_T", "MOCK_THR_FS"]
@@ -100,6 +105,7 @@ class FlyOptions:
     heartbeat_timeout_s: float = 15.0
     land_timeout_s: float = 60.0
     rt_priority: int = 0  # SCHED_FIFO priority of the loop (0: the normal scheduler)
+    busy_poll: bool = False  # wait for telemetry spinning, not asleep (one CPU busy)
     inject_nan_at: float | None = None  # test hook: NaN torque from this flight time (s)
     inject_error_at: float | None = None  # test hook: an exception in the loop at this time (s)
     quiet: bool = False
@@ -377,7 +383,8 @@ class Flight:
         try:
             self._connect()
             self.phase = "warmup" if self.autopilot == PX4 else "engage"
-            self._loop()
+            with PacedCollector():
+                self._loop()
         except FlightError as exc:
             self.exit_code, self.message = exc.code, str(exc)
         except KeyboardInterrupt:
@@ -401,7 +408,7 @@ class Flight:
         first_deadline = time.monotonic() + o.heartbeat_timeout_s
         while self.phase not in ("done", "stopped"):
             now = time.monotonic()
-            link.poll(min(period, 0.02) if not o.lockstep else 0.02)
+            link.poll(min(period, 0.02) if not o.lockstep else 0.02, o.busy_poll)
             now = time.monotonic()
             link.beat(now)
             if self.signal_name is not None and self.phase not in ("land",):
@@ -411,14 +418,18 @@ class Flight:
             if self.phase in ("done", "stopped"):
                 break
             got = False
-            while True:
-                sample = self.decoder.next() if o.lockstep else self.decoder.latest()
+            while self.phase not in ("done", "stopped"):
+                sample = (
+                    self.decoder.next()
+                    if o.lockstep
+                    else self.decoder.next_in_time(time.monotonic(), period)
+                )
                 if sample is None:
                     break
                 got = True
                 self._on_sample(sample)
-                if not o.lockstep or self.phase in ("done", "stopped"):
-                    break
+            if got:
+                PacedCollector.idle()
             now = time.monotonic()
             if not got:
                 if self.last_sample is None and now > first_deadline:
@@ -714,7 +725,7 @@ class Flight:
             controls, sat, ok = norm.actuator_controls(wrench)
             fault = safety.check_command(wrench, controls, ok)
             msg = sp.actuator_message(mav, s.t_us, controls, target)
-            return msg, controls[[3, 0, 1, 2]], sat[[3, 0, 1, 2]], fault
+            return msg, controls[THRUST_FIRST], sat[THRUST_FIRST], fault
         phi_d = internals[COLUMN["cmd_phi"]]
         theta_d = internals[COLUMN["cmd_theta"]]
         psi_d = internals[COLUMN["cmd_psi"]]

@@ -75,9 +75,9 @@ def check_command(wrench: np.ndarray, encoded: np.ndarray, in_envelope: bool,
                   tilt: float | None = None, tilt_envelope: float = math.radians(45.0),
                   ) -> str | None:  # fmt: skip
     """Why a command must not be sent (None: it may)."""
-    if not np.all(np.isfinite(wrench)):
+    if not all(map(math.isfinite, wrench.tolist())):
         return "non-finite controller output"
-    if not np.all(np.isfinite(encoded)):
+    if not all(map(math.isfinite, encoded.tolist())):
         return "non-finite setpoint"
     if not in_envelope:
         return "setpoint out of the envelope"

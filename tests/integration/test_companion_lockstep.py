@@ -34,16 +34,17 @@ def read_truth(path):
     return np.array(rows, dtype=float)
 
 
-def test_lockstep_flight_equals_offline(mock_factory, tmp_path):
+@pytest.mark.parametrize("wait", [[], ["--busy-poll"]], ids=["select", "busy-poll"])
+def test_lockstep_flight_equals_offline(mock_factory, tmp_path, wait):
     mock = mock_factory(
         "--config", str(CONFIG), "--lockstep", "--period", PERIOD, "--lockstep-timeout", "5",
-        log_dir=tmp_path / "mock",
+        *wait, log_dir=tmp_path / "mock",
     )  # fmt: skip
     run = tmp_path / "run"
     code, seen = run_companion(
         "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--lockstep",
         "--rate", "500", "--duration", str(DURATION), "--log", str(run), "--config", str(CONFIG),
-        timeout=90.0,
+        *wait, timeout=90.0,
     )  # fmt: skip
     assert code == 0, "\n".join(seen)
     assert not any("Traceback" in line for line in seen)

@@ -32,6 +32,14 @@ def test_state_round_trip_through_ned_and_odometry(k):
     np.testing.assert_allclose(back, s, atol=1e-12)
 
 
+def test_odometry_velocity_is_turned_by_the_dcm_of_a_non_unit_quaternion():
+    q = frames.quat_from_euler(0.3, -0.2, 1.1) * 1.003  # float32 telemetry is not unit
+    v_body = np.array([0.7, -0.4, 0.2])
+    state = frames.state_from_odometry([0.0, 0.0, 0.0], q, v_body, [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(frames.flip(state[3:6]), frames.dcm_from_quat(q) @ v_body,
+                               rtol=0, atol=1e-15)  # fmt: skip
+
+
 def test_quaternion_is_w_x_y_z_and_round_trips():
     q = frames.quat_from_euler(0.0, 0.0, math.pi / 2)  # yaw 90 deg about NED down
     np.testing.assert_allclose(q, [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)])
