@@ -10,9 +10,10 @@ then; a SCHED_FIFO task preempts every normal one. Needs root or CAP_SYS_NICE.
 
 Python's cyclic garbage collector runs whenever enough objects have been allocated, in
 the middle of whatever the loop is doing. In a process that has imported numpy, numba and
-pymavlink a full collection takes 45-70 ms and a young one 0.1-2 ms (measured on the
-companion: the young ones alone were a third of its missed deadlines). ``PacedCollector``
-keeps the collections but moves them to where the loop has time to spare.
+pymavlink a full collection takes 30-70 ms (those came at start-up) and a young one
+0.05-2 ms: a 20 s real-time flight of the companion had 14 young collections of about
+0.07 ms and 2 of generation 1 (0.8 and 1.6 ms) inside its loop. ``PacedCollector`` keeps
+the collections but moves them to where the loop has time to spare.
 """
 
 from __future__ import annotations
