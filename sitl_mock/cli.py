@@ -18,6 +18,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from .config import ConfigError, DisturbanceConfig, VehicleConfig, load_world
 from .links import LinkError
+from .scheduling import add_loop_arguments
 from .server import Server, ServerOptions
 from .telemetry import Home
 
@@ -69,12 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--home", type=_home, default=Home(), help="LAT,LON,ALT of the local origin")
     p.add_argument("--log", type=Path, metavar="DIR", help="write truth.csv and mavlink.tlog here")
     p.add_argument("--stats", action="store_true", help="print pacing statistics (JSON) on exit")
-    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
-                   help="real-time pacing under SCHED_FIFO priority N (1..99; needs root or "
-                        "CAP_SYS_NICE; default 0: the normal scheduler)")  # fmt: skip
-    p.add_argument("--busy-poll", action="store_true",
-                   help="wait for setpoints and ticks spinning, not asleep: one CPU busy, the "
-                        "wake-up no longer waits for the scheduler")  # fmt: skip
+    add_loop_arguments(p, "setpoints and ticks")
     return p
 
 

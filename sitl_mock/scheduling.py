@@ -18,6 +18,7 @@ the collections but moves them to where the loop has time to spare.
 
 from __future__ import annotations
 
+import argparse
 import gc
 import os
 import select
@@ -50,12 +51,26 @@ def wait_readable(fds: Sequence[Any], timeout: float, spin: bool = False) -> lis
 
 
 def use_rt_priority(priority: int) -> str | None:
-    """Run this process under SCHED_FIFO ``priority`` (1..99): None, or why it was refused."""
+    """Run this process under SCHED_FIFO ``priority`` (1..99; 0 leaves the normal scheduler):
+    None, or the message to show when the kernel refused it."""
+    if not priority:
+        return None
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except (AttributeError, OSError) as exc:
-        return getattr(exc, "strerror", None) or str(exc)
+        why = getattr(exc, "strerror", None) or str(exc)
+        return f"no SCHED_FIFO priority {priority} ({why}): normal scheduling"
     return None
+
+
+def add_loop_arguments(parser: argparse.ArgumentParser, waits_for: str) -> None:
+    """``--rt-priority N`` and ``--busy-poll``, as both commands take them."""
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="run the loop under SCHED_FIFO priority N (1..99; needs root or "
+                             "CAP_SYS_NICE; default 0: the normal scheduler)")  # fmt: skip
+    parser.add_argument("--busy-poll", action="store_true",
+                        help=f"wait for {waits_for} spinning, not asleep: one CPU busy, the "
+                             "wake-up no longer waits for the scheduler")  # fmt: skip
 
 
 class PacedCollector:

@@ -409,11 +409,9 @@ class Server:
 
     def run(self) -> None:
         """Serve until ``stop()``."""
-        if self.opts.rt_priority:
-            why = use_rt_priority(self.opts.rt_priority)
-            if why is not None:
-                print(f"sitl-mock: no SCHED_FIFO priority {self.opts.rt_priority} ({why}): "
-                      "normal scheduling", file=sys.stderr)  # fmt: skip
+        refused = use_rt_priority(self.opts.rt_priority)
+        if refused is not None:
+            print(f"sitl-mock: {refused}", file=sys.stderr)
         wall_period = self.opts.period_us * 1e-6 / self.opts.speed
         now = time.monotonic()
         next_tick, next_beat, last_tick, waited_since = now + wall_period, now, now, now

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from sitl_mock.scheduling import add_loop_arguments
+
 FLY_EPILOG = """examples:
   adrc-companion fly --connect udpin:0.0.0.0:14540                      # PX4 SITL / sitl-mock
   adrc-companion fly --connect udpin:0.0.0.0:14540 --output attitude --trajectory hover
@@ -69,12 +71,7 @@ def add_parsers(sub) -> None:
         help="a fault lasting S s -> ask the autopilot to hold (default 1)",
     )
     f.add_argument("--controller", default="Proposed", help="Proposed or ADRC")
-    f.add_argument("--rt-priority", type=int, default=0, metavar="N",
-                   help="run the loop under SCHED_FIFO priority N (1..99; root or CAP_SYS_NICE; "
-                   "default 0: the normal scheduler)")  # fmt: skip
-    f.add_argument("--busy-poll", action="store_true",
-                   help="wait for telemetry spinning, not asleep: one CPU busy for the flight, "
-                   "the wake-up after each sample no longer waits for the scheduler")  # fmt: skip
+    add_loop_arguments(f, "telemetry")
     f.add_argument("--inject-nan-at", type=float, help=argparse.SUPPRESS)  # test hook
     f.add_argument("--inject-error-at", type=float, help=argparse.SUPPRESS)  # test hook
     d = sub.add_parser(

@@ -374,12 +374,9 @@ class Flight:
 
     def run(self) -> int:
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        if self.opts.rt_priority:
-            why = use_rt_priority(self.opts.rt_priority)
-            if why is not None:
-                self.say(
-                    f"no SCHED_FIFO priority {self.opts.rt_priority} ({why}): normal scheduling"
-                )
+        refused = use_rt_priority(self.opts.rt_priority)
+        if refused is not None:
+            self.say(refused)
         try:
             self._connect()
             self.phase = "warmup" if self.autopilot == PX4 else "engage"
