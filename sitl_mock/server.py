@@ -194,23 +194,21 @@ class Server:
 
     # ------------------------------------------------------------------ sending
 
-    def _pack(self, msg: Any) -> bytes:
-        if self._fast:
-            frame = wire.pack(self.mav, msg)
-        else:
-            self.mav.send(msg)
-            frame = self._outbox.frame
+    def _logged(self, frame: bytes) -> bytes:
         if self.tlog is not None:
             self.tlog.write(frame)
         return frame
 
+    def _pack(self, msg: Any) -> bytes:
+        if self._fast:
+            return self._logged(wire.pack(self.mav, msg))
+        self.mav.send(msg)
+        return self._logged(self._outbox.frame)
+
     def _frame(self, msg_id: int) -> bytes:
         """The packed current value of stream ``msg_id`` (ODOMETRY without a message object)."""
         if msg_id == mavlink.MAVLINK_MSG_ID_ODOMETRY and self._fast:
-            frame = self.telemetry.odometry_frame()
-            if self.tlog is not None:
-                self.tlog.write(frame)
-            return frame
+            return self._logged(self.telemetry.odometry_frame())
         return self._pack(self.telemetry.build(msg_id))
 
     def send(self, msg: Any, peers: list[_Peer] | None = None) -> None:
