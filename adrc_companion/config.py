@@ -129,6 +129,9 @@ class VGFESOConfig:
     L0: float = field(0.0, lo=0.0, hi=1e9, doc="L(0)")
     L_min: float = field(0.0, lo=0.0, hi=1e9, doc="floor of L(t)")
     rule: str = field("inside", choices=("inside", "outside", "closed_form"))
+    linear_zone: float = field(
+        0.0, lo=0.0, hi=1e3, doc="|e1| below which the powers are linear (m or rad; 0: none)"
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,6 +152,9 @@ class SuperTwistingGains:
     k: float = field(2.0, lo=0.0, hi=1e6)
     w: float = field(5.5625, lo=0.0, hi=1e6)
     feedforward: bool = field(True, doc="c e' + x_d'' in the law (PAPER_NOTES 5)")
+    boundary_layer: float = field(
+        0.0, lo=0.0, hi=1e6, doc="|sigma| below which the law is linear (0: none)"
+    )
 
 
 @dataclasses.dataclass(frozen=True)

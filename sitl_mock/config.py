@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -58,6 +59,11 @@ def _check_range(value: float, meta: Mapping[str, Any], where: str) -> None:
         raise ConfigError(f"{where}: {value!r} is out of range; expected {_allowed(meta)}")
 
 
+#: PyYAML (YAML 1.1) reads ``1e-4`` as a string, wanting ``1.0e-4``; numbers are
+#: accepted in the form people type them.
+_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
 def _convert(tp: Any, raw: Any, meta: Mapping[str, Any], where: str) -> Any:
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
@@ -74,6 +80,8 @@ def _convert(tp: Any, raw: Any, meta: Mapping[str, Any], where: str) -> Any:
             raise ConfigError(f"{where}: expected a list of {n} values, got {len(raw)}")
         return tuple(_convert(item, r, meta, f"{where}[{i}]") for i, r in enumerate(raw))
     if tp is float:
+        if isinstance(raw, str) and _EXPONENT_NUMBER.fullmatch(raw.strip()):
+            raw = float(raw)
         if isinstance(raw, bool) or not isinstance(raw, int | float):
             raise ConfigError(f"{where}: expected a number, got {type(raw).__name__} {raw!r}")
         _check_range(float(raw), meta, where)

@@ -40,15 +40,18 @@ observers:                     # Table 1
   leso: {v1: 5, v2: 20, v3: 50}
   fteso: {k1: 5, k2: 20, k3: 50, a: 0.4}
   fxeso: {mu1: 5, mu2: 20, mu3: 50, alpha: 0.8, beta: 1.2, gamma: 2}
-  vgfeso: {lambda1: 0.6, k: 50, epsilon: 0.1, L0: 50.0, L_min: 0.0, rule: inside}
+  # linear_zone: sig^a(e1) is linear for |e1| < 1e-4 (m or rad); without it the sig^0.2 term,
+  # stepped at 1 ms, chatters at 5.8 Hz (docs/paper-notes.md, point 5). 0 = Eq. 29 exactly.
+  vgfeso: {lambda1: 0.6, k: 50, epsilon: 0.1, L0: 50.0, L_min: 0.0, rule: inside, linear_zone: 1.0e-4}
 
 controllers:                   # Table 3
   proposed:
     # Table 3 prints w = 5.5625 for both loops. In the position loop that value drives a
-    # limit cycle of +-0.084 rad at 0.56 Hz in the attitude command (docs/paper-notes.md,
-    # point 5); w = 0.5 leaves +-0.011 rad. feedforward: the law derived from sigma-dot
-    # (true) or Eq. 49 as printed (false).
-    position: {c: 2, k: 2, w: 0.5, feedforward: true}
+    # limit cycle of +-0.084 rad at 0.56 Hz in the attitude command; w = 0.5 and a boundary
+    # layer |sigma| < 0.1 m/s (the law linear inside it) remove it (docs/paper-notes.md,
+    # point 5; 0 = Eqs. 50-51 exactly). feedforward: the law derived from sigma-dot (true)
+    # or Eq. 49 as printed (false).
+    position: {c: 2, k: 2, w: 0.5, feedforward: true, boundary_layer: 0.1}
     attitude: {c: 2, k: 6, w: 5.5625, feedforward: true}
   adrc:
     omega0: 50

@@ -138,7 +138,7 @@ PARALLEL_MIN_BATCH = 256
 
 # The kernel hands the blocks their parameters as tuples (values, not arrays: an array
 # passed to a compiled call is reference-counted, an atomic operation per call).
-assert (N_TD_PARAMS, N_ESO_PARAMS, N_LAW_PARAMS) == (6, 7, 4)
+assert (N_TD_PARAMS, N_ESO_PARAMS, N_LAW_PARAMS) == (6, 7, 5)
 
 
 @njit(cache=True, inline="always")
@@ -153,7 +153,7 @@ def _eso_params(esop, r):
 
 @njit(cache=True, inline="always")
 def _law_params(lawp, r, j):
-    return (lawp[r, j, 0], lawp[r, j, 1], lawp[r, j, 2], lawp[r, j, 3])
+    return (lawp[r, j, 0], lawp[r, j, 1], lawp[r, j, 2], lawp[r, j, 3], lawp[r, j, 4])
 
 
 @njit(cache=True, inline="always")

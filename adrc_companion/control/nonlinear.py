@@ -31,6 +31,22 @@ def sig(x: float, a: float) -> float:
 
 
 @njit(cache=True, inline="always")
+def fal(x: float, a: float, delta: float) -> float:
+    """``sig^a(x)`` with a linear zone: ``x delta^(a-1)`` for ``|x| < delta`` (Han's ``fal``).
+
+    Continuous at ``|x| = delta``; ``delta = 0`` is ``sig^a`` itself. For ``a < 1`` the
+    slope of ``sig^a`` is unbounded at zero; the zone bounds it by ``delta^(a-1)``, which
+    is what keeps a sampled or lagged loop around it from cycling (docs/paper-notes.md,
+    point 5). ``a = 0`` gives ``sign`` with a saturated ramp, ``sat(x / delta)``.
+    """
+    if abs(x) < delta:
+        return x * delta ** (a - 1.0)
+    if a == 0.0:
+        return sign(x)
+    return sig(x, a)
+
+
+@njit(cache=True, inline="always")
 def isig(x: float) -> float:
     """Improved sigmoid ``2 / (1 + exp(-x)) - 1`` of Eq. 18, as ``tanh(x / 2)``.
 

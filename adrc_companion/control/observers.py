@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from ._channels import as_channels, shaped
-from .nonlinear import sig, sign
+from .nonlinear import fal, sig, sign
 
 ESO_LINEAR, ESO_FINITE_TIME, ESO_FIXED_TIME, ESO_VARIABLE_GAIN = 0, 1, 2, 3
 N_ESO_PARAMS = 7
@@ -71,10 +71,11 @@ def eso_update(
         c3 = p[2] * (sig(e, 3.0 * al - 2.0) + sig(e, 3.0 * be - 2.0)) + p[5] * sign(e)
     else:
         L = vgfeso_gain(p, L, e, dt)
-        lam1 = p[0]
-        c1 = math.sqrt(L) * sig(e, lam1)
-        c2 = 0.5 * L * sig(e, lam1)
-        c3 = L * sig(e, 2.0 * lam1 - 1.0)
+        lam1, zone = p[0], p[6]
+        s1 = fal(e, lam1, zone)
+        c1 = math.sqrt(L) * s1
+        c2 = 0.5 * L * s1
+        c3 = L * fal(e, 2.0 * lam1 - 1.0, zone)
     return z1 + dt * (z2 - c1), z2 + dt * (z3 - c2 + bu), z3 - dt * c3, L
 
 
@@ -195,6 +196,11 @@ class VariableGainESO(ExtendedStateObserver):
 
     ``L(0) = L0`` and ``L >= L_min`` always. Condition (34) needs
     ``lambda1 l1 l2 > l3``, i.e. ``L > (2 / lambda1)^2`` (11.1 for lambda1 = 0.6).
+
+    ``linear_zone`` (units of ``y``, 0: none) makes both powers linear for
+    ``|e1| < linear_zone`` (``nonlinear.fal``): ``sig^(2 lambda1 - 1)`` has an
+    unbounded slope at zero, and stepped by explicit Euler at 1 ms it chatters
+    (docs/paper-notes.md, point 5).
     """
 
     kind = ESO_VARIABLE_GAIN
@@ -208,8 +214,10 @@ class VariableGainESO(ExtendedStateObserver):
         L_min: float = 0.0,
         rule: str = "inside",
         shape: tuple[int, ...] = (),
+        linear_zone: float = 0.0,
     ) -> None:
-        params = np.array([lambda1, k, epsilon, L0, L_min, GAIN_RULES.index(rule), 0], dtype=float)
+        rule_code = GAIN_RULES.index(rule)
+        params = np.array([lambda1, k, epsilon, L0, L_min, rule_code, linear_zone], dtype=float)
         super().__init__(params, shape)
 
     def initial_gain(self) -> float:

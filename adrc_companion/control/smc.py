@@ -12,6 +12,13 @@ gives ``sigma' = -k sig^(1/2)(sigma) + eta - (d - d_hat)``: the standard
 super-twisting form, which reaches ``sigma = 0`` in finite time for a
 Lipschitz estimation error. Eq. 49 as printed omits the feed-forward
 ``c e' + x_d''`` and adds ``d_hat`` with the opposite sign (PAPER_NOTES 5).
+
+An optional boundary layer ``delta`` (units of sigma) replaces ``sig^(1/2)`` and
+``sign`` by their chords for ``|sigma| < delta`` (``nonlinear.fal``): there the law
+is a PI on sigma with gains ``k / sqrt(delta)`` and ``w / delta``. Behind an
+actuator that lags (the attitude chain, for the position loop) the unbounded
+slope of ``sig^(1/2)`` at zero sustains a limit cycle; the layer removes it.
+``delta = 0`` is the law above exactly.
 """
 
 from __future__ import annotations
@@ -20,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from ._channels import as_channels, shaped
-from .nonlinear import sig, sign
+from .nonlinear import fal
 
 
 @njit(cache=True)
@@ -33,16 +40,18 @@ def super_twisting_update(
     d_hat: float,
     dt: float,
 ) -> tuple[float, float, float]:
-    """Commanded acceleration, sigma and the new integrator ``eta``; ``p = [c, k, w, f]``.
+    """Commanded acceleration, sigma and the new integrator ``eta``;
+    ``p = [c, k, w, f, delta]``.
 
     ``f = 1`` is the law derived above; ``f = 0`` drops the feed-forward
     ``c e' + x_d''`` as Eq. 49 prints it (Theorem 3 then treats it as a
-    perturbation the super-twisting term must dominate).
+    perturbation the super-twisting term must dominate). ``delta`` is the
+    boundary layer (0: none).
     """
-    c, k, w = p[0], p[1], p[2]
+    c, k, w, delta = p[0], p[1], p[2], p[4]
     sigma = c * e + de
-    s = -k * sig(sigma, 0.5) + eta
-    return p[3] * (c * de + acc_ref) - d_hat - s, sigma, eta - dt * w * sign(sigma)
+    s = -k * fal(sigma, 0.5, delta) + eta
+    return p[3] * (c * de + acc_ref) - d_hat - s, sigma, eta - dt * w * fal(sigma, 0.0, delta)
 
 
 @njit(cache=True)
@@ -55,12 +64,17 @@ def _stw_batch(p, eta, e, de, acc_ref, d_hat, dt, acc, sigma):
 
 class SuperTwistingSMC:
     """STW-SMC over channels of shape ``shape``; Table 3: c = 2, k = 2 (position) or 6
-    (attitude), w = 5.5625."""
+    (attitude), w = 5.5625; ``boundary_layer`` in units of sigma (0: none)."""
 
     def __init__(
-        self, c: float = 2.0, k: float = 2.0, w: float = 5.5625, shape: tuple[int, ...] = ()
+        self,
+        c: float = 2.0,
+        k: float = 2.0,
+        w: float = 5.5625,
+        shape: tuple[int, ...] = (),
+        boundary_layer: float = 0.0,
     ) -> None:
-        self.params = np.array([c, k, w, 1.0], dtype=float)
+        self.params = np.array([c, k, w, 1.0, boundary_layer], dtype=float)
         self.shape = tuple(shape)
         n = int(np.prod(self.shape, dtype=int))
         self._eta = np.zeros(n)

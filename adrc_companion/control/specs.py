@@ -43,7 +43,7 @@ def td(cfg: Config, name: str) -> tuple[int, np.ndarray]:
 
 
 def vgfeso(c: VGFESOConfig) -> np.ndarray:
-    values = [c.lambda1, c.k, c.epsilon, c.L0, c.L_min, GAIN_RULES.index(c.rule)]
+    values = [c.lambda1, c.k, c.epsilon, c.L0, c.L_min, GAIN_RULES.index(c.rule), c.linear_zone]
     return block_params(np.array(values, dtype=float), N_ESO_PARAMS)
 
 

@@ -52,6 +52,7 @@ def observers(cfg: Config) -> dict[str, ExtendedStateObserver]:
             o.vgfeso.L_min,
             o.vgfeso.rule,
             shape=(3,),
+            linear_zone=o.vgfeso.linear_zone,
         ),
     }
 

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..control.cascade import COLUMN
 from .eso import COLUMNS, ESORun
+from .spectrum import COMMANDS, amplitude_spectrum, second_half
 from .td import TDRun
 from .tracking import AXES, TrackingRun
 
@@ -110,15 +111,13 @@ def tracking_figures(runs: dict[str, TrackingRun], out: Path) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(9, 4))
     for name, r in runs.items():
-        half = r.t > 0.5 * r.t[-1]
-        for col in ("cmd_phi", "cmd_theta"):
-            x = r.internals[half, COLUMN[col]]
-            spec = np.abs(np.fft.rfft(x - x.mean())) / max(1, x.size)
-            f = np.fft.rfftfreq(x.size, r.t[1] - r.t[0])
-            ax.semilogy(f[1:], spec[1:] + 1e-12, lw=0.8, label=f"{name} {col}")
+        half = second_half(r)
+        for col in COMMANDS:
+            f, amplitude = amplitude_spectrum(r.t[half], r.internals[half, COLUMN[col]])
+            ax.semilogy(f[1:], amplitude[1:] + 1e-12, lw=0.8, label=f"{name} {col}")
     ax.set_xlim(0, 20)
     ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel("|FFT| of the attitude command (rad)")
+    ax.set_ylabel("amplitude of the attitude command (rad)")
     ax.legend(fontsize=7)
     paths.append(_save(fig, out / "attitude_command_spectrum.png"))
     return paths

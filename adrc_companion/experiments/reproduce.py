@@ -13,6 +13,7 @@ from ..config import Config
 from . import paper_values
 from .eso import COLUMNS, ESO_NAMES, run_eso_comparison
 from .plots import eso_figures, td_figures, tracking_figures
+from .spectrum import CYCLE_MIN_HZ, attitude_oscillation
 from .td import run_td_comparison
 from .tracking import AXES, simulate_tracking
 
@@ -43,6 +44,7 @@ def compute(cfg: Config, quick: bool, progress: Callable[[str], None]) -> tuple[
     results = {
         "table2": eso.settling,
         "table4": {name: run.iae for name, run in tracks.items()},
+        "attitude_oscillation": {name: attitude_oscillation(run) for name, run in tracks.items()},
         "td": td.measures,
         "paper": {
             "table2": {
@@ -85,6 +87,16 @@ def format_tables(results: dict) -> str:
             for c in cols
         ]
         lines.append(f"{name:9s}" + "".join(f"{x:>24s}" for x in cells))
+    lines.append("")
+    lines.append(
+        f"Largest oscillation of the attitude command above {CYCLE_MIN_HZ:g} Hz "
+        "(second half of the run; the limit cycle, PAPER_NOTES 5):"
+    )
+    for name, osc in results["attitude_oscillation"].items():
+        lines.append(
+            f"{name:9s}{osc['amplitude_rad']:8.4f} rad at {osc['frequency_hz']:5.2f} Hz "
+            f"in {osc['command']}"
+        )
     return "\n".join(lines)
 
 

@@ -165,6 +165,24 @@ ALTERNATIVES: tuple[Alternative, ...] = (
         {"controllers.proposed.position.w": 5.5625},
     ),
     Alternative(
+        "no_vgfeso_linear_zone",
+        5,
+        "VGFESO without the linear zone (Eq. 29's powers down to e1 = 0)",
+        {"observers.vgfeso.linear_zone": 0.0},
+    ),
+    Alternative(
+        "no_boundary_layer",
+        5,
+        "position super-twisting without the boundary layer (Eqs. 50-51 down to sigma = 0)",
+        {"controllers.proposed.position.boundary_layer": 0.0},
+    ),
+    Alternative(
+        "exact_laws",
+        5,
+        "neither: Eqs. 29 and 50-51 exactly",
+        {"observers.vgfeso.linear_zone": 0.0, "controllers.proposed.position.boundary_layer": 0.0},
+    ),
+    Alternative(
         "law_as_printed",
         5,
         "Eq. 49 without the feed-forward c e' + x_d'' (sign of Z corrected)",

@@ -12,8 +12,11 @@ from adrc_companion.config import (
     Config,
     ConfigError,
     SuperTwistingGains,
+    VGFESOConfig,
     default_config_path,
     load_config,
+    override,
+    parse_set,
 )
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.yaml"
@@ -66,6 +69,9 @@ def test_observers_table_1(cfg):
     assert (vg.lambda1, vg.k, vg.epsilon) == (0.6, 50.0, 0.1)
     assert vg.rule == "inside"
     assert vg.L0 == 50.0
+    # Not in the paper: the linear zone that stops the 1 ms chatter (paper-notes, point 5).
+    assert vg.linear_zone == 1e-4
+    assert VGFESOConfig().linear_zone == 0.0
 
 
 def test_controllers_table_3(cfg):
@@ -81,6 +87,26 @@ def test_controllers_table_3(cfg):
     assert (p.position.c, p.position.k, p.position.w) == (2.0, 2.0, 0.5)
     assert SuperTwistingGains().w == 5.5625
     assert (p.attitude.c, p.attitude.k, p.attitude.w) == (2.0, 6.0, 5.5625)
+    # The boundary layer that removes the limit cycle; the schema's default is the exact law.
+    assert (p.position.boundary_layer, p.attitude.boundary_layer) == (0.1, 0.0)
+    assert SuperTwistingGains().boundary_layer == 0.0
+
+
+@pytest.mark.parametrize("text", ["1e-4", "1E-4", "+1e-4", "1.e-4", ".1e-3"])
+def test_exponent_numbers_without_a_dot_are_numbers(tmp_path, text):
+    """PyYAML reads 1e-4 as a string; the config and --set take it as the number people mean."""
+    path = tmp_path / "exp.yaml"
+    path.write_text(f"experiments:\n  eso:\n    dt: {text}\n")
+    assert load_config(path).experiments.eso.dt == pytest.approx(1e-4, rel=1e-15)
+    changed = override(load_config(), parse_set([f"observers.vgfeso.linear_zone={text}"]))
+    assert changed.observers.vgfeso.linear_zone == pytest.approx(1e-4, rel=1e-15)
+
+
+def test_a_string_that_only_looks_like_a_number_is_still_an_error(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("experiments:\n  eso:\n    dt: 1e-4s\n")
+    with pytest.raises(ConfigError, match=r"experiments\.eso\.dt: expected a number"):
+        load_config(path)
 
 
 def test_disturbance_and_experiments(cfg):

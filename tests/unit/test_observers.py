@@ -22,6 +22,8 @@ FXESO        t >= 5  const  4.1e-4, 1.4e-2, 0.27             1e-3, 3e-2, 0.4
 FXESO        t >= 5  sin    4.6e-4, 1.5e-2, 0.29             1e-3, 3e-2, 0.4
 VGFESO L0=50 t >= 5  const  3.3e-6, 3.8e-3, 0.14             2e-5, 1e-2, 0.25
 VGFESO L0=50 t >= 5  sin    4.0e-6, 3.9e-3, 0.15             2e-5, 1e-2, 0.25
+  zone 1e-4  t >= 5  const  3.2e-7, 1.8e-4, 1.9e-3           1e-6, 5e-4, 5e-3
+  zone 1e-4  t >= 5  sin    6.3e-6, 1.6e-3, 6.7e-3           2e-5, 5e-3, 1.5e-2
 VGFESO dflt  t >= 15 const  2.7e-5, 4.8e-3, 8.3e-2           1e-4, 2e-2, 0.2
 VGFESO dflt  t >= 15 sin    5.2e-5, 7.2e-3, 7.5e-2           1e-4, 2e-2, 0.2
 ===========  ======  =====  ===============================  =====================
@@ -30,7 +32,8 @@ The FXESO's residual is a limit cycle, not a discretisation error: the
 ``gamma sign(e)`` term of Eq. 64 acts on e1 through three integrators (a relay
 of relative degree 3), and the amplitude stays ~0.25 at dt = 0.1 ms. The
 VGFESO's residual is chatter of the exponent ``2 lambda1 - 1 = 0.2`` and
-shrinks with dt (0.02 at dt = 0.1 ms).
+shrinks with dt (0.02 at dt = 0.1 ms); a linear zone of 1e-4 around e1 = 0 (``fal``)
+removes most of it at 1 ms (``zone 1e-4``: the disturbance error 20-70x smaller).
 """
 
 from __future__ import annotations
@@ -90,6 +93,12 @@ CASES = {
         5.0,
         10.0,
         [(2e-5, 1e-2, 0.25), (2e-5, 1e-2, 0.25)],
+    ),
+    "vgfeso_L0_50_linear_zone": (
+        lambda: VariableGainESO(L0=50.0, shape=(2,), linear_zone=1e-4),
+        5.0,
+        10.0,
+        [(1e-6, 5e-4, 5e-3), (2e-5, 5e-3, 1.5e-2)],
     ),
     "vgfeso_default": (
         lambda: VariableGainESO(shape=(2,)),

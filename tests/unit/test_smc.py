@@ -159,3 +159,50 @@ def test_batch_equals_single_channels():
         ref = [single.step(e[k, j], de[k, j], ar[k, j], dh[k, j], DT) for k in range(steps)]
         np.testing.assert_array_equal(out[:, j], ref)
         assert single.eta == batch.eta[j]
+
+
+def lagged_regulation(delta, tau=0.05, c=2.0, k=2.0, w=0.5, duration=12.0):
+    """Regulation behind a first-order actuator lag ``tau`` (s), with an exact disturbance
+    estimate; returns max |sigma| over each 2 s window from 4 s on."""
+    smc = SuperTwistingSMC(c, k, w, boundary_layer=delta)
+    x, v, applied = 0.5, 0.0, 0.0
+    n = round(duration / DT)
+    sigma = np.empty(n)
+    for i in range(n):
+        d = disturbance(i * DT)
+        a = smc.step(-x, -v, 0.0, d, DT)
+        sigma[i] = smc.sigma
+        applied += DT / tau * (a + d - applied)
+        x += v * DT + 0.5 * applied * DT**2
+        v += applied * DT
+    t = DT * np.arange(n)
+    return [np.abs(sigma[(t >= s) & (t < s + 2.0)]).max() for s in (4.0, 6.0, 8.0, 10.0)]
+
+
+def test_behind_a_lag_the_exact_law_cycles_and_the_boundary_layer_settles():
+    """The slope of sig^(1/2) is unbounded at 0: behind a 50 ms lag the exact law
+    (delta = 0) holds |sigma| at 2.5e-4 from window to window (measured), a limit cycle.
+    With delta = 0.01 the law is linear near 0 and sigma decays: 7.6e-11 in [10 s, 12 s)."""
+    exact = lagged_regulation(0.0)
+    assert exact[-1] > 1e-4
+    assert exact[-1] == pytest.approx(exact[1], rel=0.1)
+    layered = lagged_regulation(0.01)
+    assert layered[-1] < 1e-7
+    assert layered[-1] < 1e-2 * layered[0]
+
+
+def test_inside_the_boundary_layer_the_law_is_pi_on_sigma():
+    """|sigma| < delta: a = c de + x_d'' - d_hat + k sigma / sqrt(delta) - eta,
+    eta -= dt w sigma / delta; outside it the exact law (test_one_step_matches_the_law)."""
+    c, k, w, delta = 2.0, 3.0, 4.0, 0.1
+    smc = SuperTwistingSMC(c, k, w, boundary_layer=delta)
+    e, de, acc_ref, d_hat = 0.02, -0.01, 0.7, 0.25
+    s = c * e + de
+    a = smc.step(e, de, acc_ref, d_hat, DT)
+    assert a == pytest.approx(c * de + acc_ref - d_hat + k * s / math.sqrt(delta), rel=1e-14)
+    assert smc.eta == pytest.approx(-DT * w * s / delta, rel=1e-14)
+    smc.reset()
+    big = 0.3
+    a = smc.step(big, 0.0, 0.0, 0.0, DT)
+    assert a == pytest.approx(k * math.sqrt(c * big), rel=1e-15)
+    assert smc.eta == -DT * w

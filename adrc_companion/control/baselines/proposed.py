@@ -22,6 +22,6 @@ def build(cfg: Config) -> CascadeSpec:
         ESO_VARIABLE_GAIN,
         specs.vgfeso(cfg.observers.vgfeso),
         LAW_SUPER_TWISTING,
-        np.tile([p.c, p.k, p.w, float(p.feedforward)], (3, 1)),
-        np.tile([a.c, a.k, a.w, float(a.feedforward)], (3, 1)),
+        np.tile([p.c, p.k, p.w, float(p.feedforward), p.boundary_layer], (3, 1)),
+        np.tile([a.c, a.k, a.w, float(a.feedforward), a.boundary_layer], (3, 1)),
     )
