@@ -43,6 +43,7 @@ class Alternative:
     overrides: dict[str, Any]
 
 
+#: In the order of the PAPER_NOTES points.
 ALTERNATIVES: tuple[Alternative, ...] = (
     Alternative(
         "istd_terminal",
@@ -79,6 +80,55 @@ ALTERNATIVES: tuple[Alternative, ...] = (
         3,
         "VGFESO rule outside with L(0) = 3.30",
         {"observers.vgfeso.rule": "outside", "observers.vgfeso.L0": 3.30},
+    ),
+    Alternative(
+        "position_w_table3",
+        5,
+        "position super-twisting w = 5.5625 as Table 3 prints it",
+        {"controllers.proposed.position.w": 5.5625},
+    ),
+    Alternative(
+        "no_vgfeso_linear_zone",
+        5,
+        "VGFESO without the linear zone (Eq. 29's powers down to e1 = 0)",
+        {"observers.vgfeso.linear_zone": 0.0},
+    ),
+    Alternative(
+        "no_boundary_layer",
+        5,
+        "position super-twisting without the boundary layer (Eqs. 50-51 down to sigma = 0)",
+        {"controllers.proposed.position.boundary_layer": 0.0},
+    ),
+    Alternative(
+        "exact_laws",
+        5,
+        "neither: Eqs. 29 and 50-51 exactly",
+        {"observers.vgfeso.linear_zone": 0.0, "controllers.proposed.position.boundary_layer": 0.0},
+    ),
+    Alternative(
+        "law_as_printed",
+        5,
+        "Eq. 49 without the feed-forward c e' + x_d'' (sign of Z corrected)",
+        {
+            "controllers.proposed.position.feedforward": False,
+            "controllers.proposed.attitude.feedforward": False,
+        },
+    ),
+    Alternative(
+        "ideal_actuators_w_table3",
+        5,
+        "ideal actuators and position w = 5.5625 (Table 3)",
+        {
+            "vehicle.min_rotor_thrust": -math.inf,
+            "controllers.limits.torque_max": (1e3, 1e3, 1e3),
+            "controllers.proposed.position.w": 5.5625,
+        },
+    ),
+    Alternative(
+        "velocity_observer",
+        5,
+        "velocity error from the ESO's z2, not the measured velocity",
+        {"controllers.options.velocity_from": "observer"},
     ),
     Alternative(
         "gravity_in_disturbance",
@@ -153,65 +203,16 @@ ALTERNATIVES: tuple[Alternative, ...] = (
         {"controllers.limits.torque_max": (20.0, 20.0, 5.0)},
     ),
     Alternative(
-        "td_start_zero",
-        12,
-        "TDs start at zero, not on the reference",
-        {"controllers.options.td_start": "zero"},
-    ),
-    Alternative(
-        "position_w_table3",
-        5,
-        "position super-twisting w = 5.5625 as Table 3 prints it",
-        {"controllers.proposed.position.w": 5.5625},
-    ),
-    Alternative(
-        "no_vgfeso_linear_zone",
-        5,
-        "VGFESO without the linear zone (Eq. 29's powers down to e1 = 0)",
-        {"observers.vgfeso.linear_zone": 0.0},
-    ),
-    Alternative(
-        "no_boundary_layer",
-        5,
-        "position super-twisting without the boundary layer (Eqs. 50-51 down to sigma = 0)",
-        {"controllers.proposed.position.boundary_layer": 0.0},
-    ),
-    Alternative(
-        "exact_laws",
-        5,
-        "neither: Eqs. 29 and 50-51 exactly",
-        {"observers.vgfeso.linear_zone": 0.0, "controllers.proposed.position.boundary_layer": 0.0},
-    ),
-    Alternative(
-        "law_as_printed",
-        5,
-        "Eq. 49 without the feed-forward c e' + x_d'' (sign of Z corrected)",
-        {
-            "controllers.proposed.position.feedforward": False,
-            "controllers.proposed.attitude.feedforward": False,
-        },
-    ),
-    Alternative(
         "ideal_actuators",
         11,
         "rotors may pull (the wrench of Eq. 7 applied as is), no torque limit",
         {"vehicle.min_rotor_thrust": -math.inf, "controllers.limits.torque_max": (1e3, 1e3, 1e3)},
     ),
     Alternative(
-        "ideal_actuators_w_table3",
-        5,
-        "ideal actuators and position w = 5.5625 (Table 3)",
-        {
-            "vehicle.min_rotor_thrust": -math.inf,
-            "controllers.limits.torque_max": (1e3, 1e3, 1e3),
-            "controllers.proposed.position.w": 5.5625,
-        },
-    ),
-    Alternative(
-        "velocity_observer",
-        5,
-        "velocity error from the ESO's z2, not the measured velocity",
-        {"controllers.options.velocity_from": "observer"},
+        "td_start_zero",
+        12,
+        "TDs start at zero, not on the reference",
+        {"controllers.options.td_start": "zero"},
     ),
 )
 

@@ -12,9 +12,9 @@ import numpy as np
 from ..control.cascade import COLUMN
 from .tracking import TrackingRun
 
-#: Peaks below this are the helix and the disturbances (<= 0.08 Hz) and the loop's slow
-#: transients; the cycles of PAPER_NOTES 5 were at 2-6 Hz.
-CYCLE_MIN_HZ = 1.0
+#: Below this are the helix and the disturbances (<= 0.08 Hz); the cycles of PAPER_NOTES 5
+#: were at 0.44-6 Hz (the slowest with the torque limit saturating).
+CYCLE_MIN_HZ = 0.3
 COMMANDS = ("cmd_phi", "cmd_theta")
 
 

@@ -12,10 +12,10 @@ against the raw reference over the trajectory part):
 
 | flight | rms | max | z rms |
 |---|---|---|---|
-| hover 4 s, climb rate | 0.011 m | 0.019 m | 0.008 m |
-| helix 8 s, climb rate | 0.029 m | 0.046 m | 0.015 m |
-| hover 4 s, thrust | 0.008 m | 0.016 m | 0.002 m |
-| helix 8 s, thrust | 0.027 m | 0.048 m | 0.011 m |
+| hover 4 s, climb rate | 0.009 m | 0.014 m | 0.008 m |
+| helix 8 s, climb rate | 0.028 m | 0.039 m | 0.015 m |
+| hover 4 s, thrust | 0.006 m | 0.016 m | 0.004 m |
+| helix 8 s, thrust | 0.026 m | 0.039 m | 0.012 m |
 
 Asserted with margin: hover rms < 0.025 m and max < 0.04 m; helix rms < 0.04 m and max
 < 0.07 m; z rms < 0.025 m. Before the fix the climb-rate hover had rms ~2 m (lockstep;

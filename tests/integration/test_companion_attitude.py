@@ -1,7 +1,7 @@
 """``--output attitude`` (and ``rates``) through the mock's PX4-like attitude/rate loops.
 
 Bound reached (lockstep, 500 Hz, paper config with its disturbances, 10 s of helix after a
-2.4 s take-off): position error against the raw helix rms ~0.027 m, max ~0.04 m; asserted
+2.4 s take-off): position error against the raw helix rms ~0.026 m, max ~0.04 m; asserted
 with margin: rms < 0.04 m, max < 0.06 m.
 """
 

@@ -82,14 +82,13 @@ def test_lockstep_flight_equals_offline(mock_factory, tmp_path, wait):
     for axis, value in metrics["iae"].items():
         assert value == pytest.approx(offline[axis], rel=1e-2), axis
     assert metrics["iae"]["sum"] == pytest.approx(offline["sum"], rel=1e-12)
-    # Why an offline run on float64 states is *not* within 1 mm: ODOMETRY is float32, and
-    # the ISTD's and ESOs' fractional powers amplify its rounding (the attitude TD's
-    # acceleration differs from the second step on); the paths drift apart by centimetres
-    # over seconds. The offline run must see float32-rounded states to match.
+    # An offline run on float64 states (what ODOMETRY's float32 rounds away) is within
+    # 1 mm too, but not bit for bit: 9 um over the 20 s helix. Without the limit-cycle
+    # remedies (docs/paper-notes.md, point 5) the cycle amplified that rounding to 43 mm.
     exact = mirror_flight(cfg, traj, norm, 2000, engage_us=engage_us, telemetry="exact")
     k = min(len(exact.t), len(mirror.t))
     drift = np.abs(exact.truth[:k, :3] - mirror.truth[:k, :3]).max()
-    assert 1e-6 < drift < 0.2, drift
+    assert 0.0 < drift < 1e-3, drift
     # The run folder.
     for name in ("mavlink.tlog", "log.npz", "log.csv", "metrics.json", "config.yaml"):
         assert (run / name).stat().st_size > 0, name

@@ -98,7 +98,8 @@ def test_trajectory_flight_equals_its_offline_replay(mock_factory, tmp_path, kin
         # NED -> the paper's world frame: y and z flip; the 2 s waypoint, 1.2 m up, west.
         at2 = np.argmin(np.abs(log["t"][track] - (log["t"][track][0] + 2.0)))
         np.testing.assert_allclose(ref[at2], [0.5, -0.3, 1.2, -0.3], atol=2e-3)
-    assert metrics["rms_error_m"] < 0.07 and metrics["max_error_m"] < 0.2  # 0.056 / 0.15, 0.11
+    # rms / max measured: 0.040 / 0.10 m (figure8), 0.032 / 0.053 m (waypoints)
+    assert metrics["rms_error_m"] < 0.07 and metrics["max_error_m"] < 0.2
 
 
 @pytest.mark.parametrize("link", ["tcp", "udpout"])
