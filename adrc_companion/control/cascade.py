@@ -138,7 +138,7 @@ PARALLEL_MIN_BATCH = 256
 
 # The kernel hands the blocks their parameters as tuples (values, not arrays: an array
 # passed to a compiled call is reference-counted, an atomic operation per call).
-assert (N_TD_PARAMS, N_ESO_PARAMS, N_LAW_PARAMS) == (6, 7, 5)
+assert (N_TD_PARAMS, N_ESO_PARAMS, N_LAW_PARAMS) == (6, 9, 7)
 
 
 @njit(cache=True, inline="always")
@@ -148,12 +148,18 @@ def _td_params(tdp, r):
 
 @njit(cache=True, inline="always")
 def _eso_params(esop, r):
-    return (esop[r, 0], esop[r, 1], esop[r, 2], esop[r, 3], esop[r, 4], esop[r, 5], esop[r, 6])
+    return (
+        esop[r, 0], esop[r, 1], esop[r, 2], esop[r, 3], esop[r, 4], esop[r, 5], esop[r, 6],
+        esop[r, 7], esop[r, 8],
+    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
 def _law_params(lawp, r, j):
-    return (lawp[r, j, 0], lawp[r, j, 1], lawp[r, j, 2], lawp[r, j, 3], lawp[r, j, 4])
+    return (
+        lawp[r, j, 0], lawp[r, j, 1], lawp[r, j, 2], lawp[r, j, 3], lawp[r, j, 4],
+        lawp[r, j, 5], lawp[r, j, 6],
+    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")

@@ -9,7 +9,7 @@ from .pd import pd_update
 from .smc import super_twisting_update
 
 LAW_SUPER_TWISTING, LAW_PD = 0, 1
-N_LAW_PARAMS = 5
+N_LAW_PARAMS = 7
 
 
 @njit(cache=True)

@@ -30,17 +30,23 @@ def sig(x: float, a: float) -> float:
     return math.copysign(math.pow(abs(x), a), x)
 
 
+def zone_slope(a: float, delta: float) -> float:
+    """``delta^(a-1)``, the slope of ``fal(., a, delta)`` inside its zone (0 without one)."""
+    return delta ** (a - 1.0) if delta > 0.0 else 0.0
+
+
 @njit(cache=True, inline="always")
-def fal(x: float, a: float, delta: float) -> float:
+def fal(x: float, a: float, delta: float, slope: float) -> float:
     """``sig^a(x)`` with a linear zone: ``x delta^(a-1)`` for ``|x| < delta`` (Han's ``fal``).
 
-    Continuous at ``|x| = delta``; ``delta = 0`` is ``sig^a`` itself. For ``a < 1`` the
-    slope of ``sig^a`` is unbounded at zero; the zone bounds it by ``delta^(a-1)``, which
-    is what keeps a sampled or lagged loop around it from cycling (docs/paper-notes.md,
-    point 5). ``a = 0`` gives ``sign`` with a saturated ramp, ``sat(x / delta)``.
+    ``slope`` is ``zone_slope(a, delta)``, computed once with the parameters rather than a
+    ``pow`` per call. Continuous at ``|x| = delta``; ``delta = 0`` is ``sig^a`` itself. For
+    ``a < 1`` the slope of ``sig^a`` is unbounded at zero; the zone bounds it, which is what
+    keeps a sampled or lagged loop around it from cycling (docs/paper-notes.md, point 5).
+    ``a = 0`` gives ``sign`` with a saturated ramp, ``sat(x / delta)``.
     """
     if abs(x) < delta:
-        return x * delta ** (a - 1.0)
+        return x * slope
     if a == 0.0:
         return sign(x)
     return sig(x, a)

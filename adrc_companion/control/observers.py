@@ -18,10 +18,10 @@ import numpy as np
 from numba import njit
 
 from ._channels import as_channels, shaped
-from .nonlinear import fal, sig, sign
+from .nonlinear import fal, sig, sign, zone_slope
 
 ESO_LINEAR, ESO_FINITE_TIME, ESO_FIXED_TIME, ESO_VARIABLE_GAIN = 0, 1, 2, 3
-N_ESO_PARAMS = 7
+N_ESO_PARAMS = 9
 #: VGFESO adaptation rules (PAPER_NOTES 3), see ``VariableGainESO``.
 GAIN_RULES = ("inside", "outside", "closed_form")
 
@@ -72,10 +72,10 @@ def eso_update(
     else:
         L = vgfeso_gain(p, L, e, dt)
         lam1, zone = p[0], p[6]
-        s1 = fal(e, lam1, zone)
+        s1 = fal(e, lam1, zone, p[7])
         c1 = math.sqrt(L) * s1
         c2 = 0.5 * L * s1
-        c3 = L * fal(e, 2.0 * lam1 - 1.0, zone)
+        c3 = L * fal(e, 2.0 * lam1 - 1.0, zone, p[8])
     return z1 + dt * (z2 - c1), z2 + dt * (z3 - c2 + bu), z3 - dt * c3, L
 
 
@@ -95,7 +95,8 @@ class ExtendedStateObserver:
     kind: int
 
     def __init__(self, params: np.ndarray, shape: tuple[int, ...] = ()) -> None:
-        self.params = np.asarray(params, dtype=float)
+        self.params = np.zeros(N_ESO_PARAMS)  # padded: one compiled signature for every kind
+        self.params[: len(params)] = params
         self.shape = tuple(shape)
         self._z = np.zeros(4 * int(np.prod(self.shape, dtype=int)))
         self.reset()
@@ -156,7 +157,7 @@ class LinearESO(ExtendedStateObserver):
     kind = ESO_LINEAR
 
     def __init__(self, v1=5.0, v2=20.0, v3=50.0, shape: tuple[int, ...] = ()) -> None:
-        super().__init__(np.array([v1, v2, v3, 0, 0, 0, 0], dtype=float), shape)
+        super().__init__(np.array([v1, v2, v3], dtype=float), shape)
 
     @classmethod
     def bandwidth(cls, omega0: float, shape: tuple[int, ...] = ()) -> LinearESO:
@@ -170,7 +171,7 @@ class FiniteTimeESO(ExtendedStateObserver):
     kind = ESO_FINITE_TIME
 
     def __init__(self, k1=5.0, k2=20.0, k3=50.0, a=0.4, shape: tuple[int, ...] = ()) -> None:
-        super().__init__(np.array([k1, k2, k3, a, 0, 0, 0], dtype=float), shape)
+        super().__init__(np.array([k1, k2, k3, a], dtype=float), shape)
 
 
 class FixedTimeESO(ExtendedStateObserver):
@@ -181,7 +182,7 @@ class FixedTimeESO(ExtendedStateObserver):
     def __init__(
         self, mu1=5.0, mu2=20.0, mu3=50.0, alpha=0.8, beta=1.2, gamma=2.0, shape=()
     ) -> None:
-        super().__init__(np.array([mu1, mu2, mu3, alpha, beta, gamma, 0], dtype=float), shape)
+        super().__init__(np.array([mu1, mu2, mu3, alpha, beta, gamma], dtype=float), shape)
 
 
 class VariableGainESO(ExtendedStateObserver):
@@ -216,9 +217,26 @@ class VariableGainESO(ExtendedStateObserver):
         shape: tuple[int, ...] = (),
         linear_zone: float = 0.0,
     ) -> None:
-        rule_code = GAIN_RULES.index(rule)
-        params = np.array([lambda1, k, epsilon, L0, L_min, rule_code, linear_zone], dtype=float)
+        params = vgfeso_params(lambda1, k, epsilon, L0, L_min, rule, linear_zone)
         super().__init__(params, shape)
 
     def initial_gain(self) -> float:
         return max(self.params[3], self.params[4])
+
+
+def vgfeso_params(
+    lambda1: float = 0.6,
+    k: float = 50.0,
+    epsilon: float = 0.1,
+    L0: float = 0.0,
+    L_min: float = 0.0,
+    rule: str = "inside",
+    linear_zone: float = 0.0,
+) -> np.ndarray:
+    """The VGFESO's parameter vector (``VariableGainESO``), with the zone's two slopes."""
+    return np.array(
+        [
+            lambda1, k, epsilon, L0, L_min, GAIN_RULES.index(rule), linear_zone,
+            zone_slope(lambda1, linear_zone), zone_slope(2.0 * lambda1 - 1.0, linear_zone),
+        ]
+    )  # fmt: skip

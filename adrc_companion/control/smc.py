@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from ._channels import as_channels, shaped
-from .nonlinear import fal
+from .nonlinear import fal, zone_slope
 
 
 @njit(cache=True)
@@ -41,7 +41,7 @@ def super_twisting_update(
     dt: float,
 ) -> tuple[float, float, float]:
     """Commanded acceleration, sigma and the new integrator ``eta``;
-    ``p = [c, k, w, f, delta]``.
+    ``p = super_twisting_params(c, k, w, f, delta)``.
 
     ``f = 1`` is the law derived above; ``f = 0`` drops the feed-forward
     ``c e' + x_d''`` as Eq. 49 prints it (Theorem 3 then treats it as a
@@ -50,8 +50,25 @@ def super_twisting_update(
     """
     c, k, w, delta = p[0], p[1], p[2], p[4]
     sigma = c * e + de
-    s = -k * fal(sigma, 0.5, delta) + eta
-    return p[3] * (c * de + acc_ref) - d_hat - s, sigma, eta - dt * w * fal(sigma, 0.0, delta)
+    s = -k * fal(sigma, 0.5, delta, p[5]) + eta
+    return (
+        p[3] * (c * de + acc_ref) - d_hat - s,
+        sigma,
+        eta - dt * w * fal(sigma, 0.0, delta, p[6]),
+    )
+
+
+def super_twisting_params(
+    c: float, k: float, w: float, feedforward: bool = True, boundary_layer: float = 0.0
+) -> np.ndarray:
+    """The parameter vector of ``super_twisting_update`` (Table 3's gains, the law's form
+    and the boundary layer with its two slopes)."""
+    return np.array(
+        [
+            c, k, w, float(feedforward), boundary_layer,
+            zone_slope(0.5, boundary_layer), zone_slope(0.0, boundary_layer),
+        ]
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -74,7 +91,7 @@ class SuperTwistingSMC:
         shape: tuple[int, ...] = (),
         boundary_layer: float = 0.0,
     ) -> None:
-        self.params = np.array([c, k, w, 1.0, boundary_layer], dtype=float)
+        self.params = super_twisting_params(c, k, w, True, boundary_layer)
         self.shape = tuple(shape)
         n = int(np.prod(self.shape, dtype=int))
         self._eta = np.zeros(n)

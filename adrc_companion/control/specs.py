@@ -8,7 +8,7 @@ from ..config import Config, ISTDConfig, VGFESOConfig
 from .cascade import CascadeSpec, block_params, nominal_vector
 from .differentiators import N_TD_PARAMS, TD_HAN, TD_ISTD, TD_SIGMOID, istd_params
 from .feedback import N_LAW_PARAMS
-from .observers import GAIN_RULES, N_ESO_PARAMS
+from .observers import vgfeso_params
 
 
 def nominal(cfg: Config) -> np.ndarray:
@@ -43,8 +43,7 @@ def td(cfg: Config, name: str) -> tuple[int, np.ndarray]:
 
 
 def vgfeso(c: VGFESOConfig) -> np.ndarray:
-    values = [c.lambda1, c.k, c.epsilon, c.L0, c.L_min, GAIN_RULES.index(c.rule), c.linear_zone]
-    return block_params(np.array(values, dtype=float), N_ESO_PARAMS)
+    return vgfeso_params(c.lambda1, c.k, c.epsilon, c.L0, c.L_min, c.rule, c.linear_zone)
 
 
 def assemble(

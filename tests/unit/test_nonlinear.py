@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from adrc_companion.control.nonlinear import fal, isig, sat, sig, sign
+from adrc_companion.control.nonlinear import fal, isig, sat, sig, sign, zone_slope
 
 XS = np.concatenate([-np.logspace(-8, 2, 41), [0.0], np.logspace(-8, 2, 41)])
 
@@ -89,16 +89,18 @@ def test_sat_with_infinite_bounds_is_identity():
 @pytest.mark.parametrize("a", [0.0, 0.2, 0.5, 0.6])
 def test_fal_is_sig_outside_the_zone_a_chord_inside_and_continuous(a):
     delta = 1e-3
+    slope = zone_slope(a, delta)
+    assert slope == delta ** (a - 1.0)
     outside = XS[np.abs(XS) >= delta]
-    assert all(fal(x, a, delta) == (sign(x) if a == 0.0 else sig(x, a)) for x in outside)
+    assert all(fal(x, a, delta, slope) == (sign(x) if a == 0.0 else sig(x, a)) for x in outside)
     inside = XS[np.abs(XS) < delta]
-    slope = delta ** (a - 1.0)
-    np.testing.assert_allclose([fal(x, a, delta) for x in inside], inside * slope, rtol=1e-15)
+    np.testing.assert_allclose([fal(x, a, delta, slope) for x in inside], inside * slope, rtol=0)
     below = np.nextafter(delta, 0.0)
-    assert fal(below, a, delta) == pytest.approx(fal(delta, a, delta), rel=1e-12)
-    assert fal(-below, a, delta) == pytest.approx(-fal(delta, a, delta), rel=1e-12)
+    assert fal(below, a, delta, slope) == pytest.approx(fal(delta, a, delta, slope), rel=1e-12)
+    assert fal(-below, a, delta, slope) == pytest.approx(-fal(delta, a, delta, slope), rel=1e-12)
 
 
 @pytest.mark.parametrize("a", [0.0, 0.2, 0.5])
 def test_fal_without_a_zone_is_sig_bit_for_bit(a):
-    assert all(fal(x, a, 0.0) == (sign(x) if a == 0.0 else sig(x, a)) for x in XS)
+    assert zone_slope(a, 0.0) == 0.0
+    assert all(fal(x, a, 0.0, 0.0) == (sign(x) if a == 0.0 else sig(x, a)) for x in XS)

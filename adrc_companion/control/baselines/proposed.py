@@ -10,6 +10,7 @@ from ..cascade import CascadeSpec
 from ..differentiators import TD_ISTD
 from ..feedback import LAW_SUPER_TWISTING
 from ..observers import ESO_VARIABLE_GAIN
+from ..smc import super_twisting_params
 
 
 def build(cfg: Config) -> CascadeSpec:
@@ -22,6 +23,6 @@ def build(cfg: Config) -> CascadeSpec:
         ESO_VARIABLE_GAIN,
         specs.vgfeso(cfg.observers.vgfeso),
         LAW_SUPER_TWISTING,
-        np.tile([p.c, p.k, p.w, float(p.feedforward), p.boundary_layer], (3, 1)),
-        np.tile([a.c, a.k, a.w, float(a.feedforward), a.boundary_layer], (3, 1)),
+        np.tile(super_twisting_params(p.c, p.k, p.w, p.feedforward, p.boundary_layer), (3, 1)),
+        np.tile(super_twisting_params(a.c, a.k, a.w, a.feedforward, a.boundary_layer), (3, 1)),
     )
