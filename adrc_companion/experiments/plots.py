@@ -111,7 +111,7 @@ def tracking_figures(runs: dict[str, TrackingRun], out: Path) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(9, 4))
     for name, r in runs.items():
-        half = second_half(r)
+        half = second_half(r.t)
         for col in COMMANDS:
             f, amplitude = amplitude_spectrum(r.t[half], r.internals[half, COLUMN[col]])
             ax.semilogy(f[1:], amplitude[1:] + 1e-12, lw=0.8, label=f"{name} {col}")

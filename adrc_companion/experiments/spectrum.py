@@ -2,7 +2,8 @@
 
 The helix asks for a slow attitude command (one turn in 20 s); a limit cycle
 shows as a peak of a few Hz on top of it. Both are read from the second half
-of a run, after the start-up transient.
+of a run, after the start-up transient. The same measure is in a flight's
+``metrics.json`` (``attitude_oscillation``), for tuning on a real vehicle.
 """
 
 from __future__ import annotations
@@ -16,30 +17,44 @@ from .tracking import TrackingRun
 #: were at 0.44-6 Hz (the slowest with the torque limit saturating).
 CYCLE_MIN_HZ = 0.3
 COMMANDS = ("cmd_phi", "cmd_theta")
+_COMMAND_COLUMNS = [COLUMN[name] for name in COMMANDS]
+#: Fewer samples than this in the analysed half give no measure (None).
+MIN_SAMPLES = 64
 
 
 def amplitude_spectrum(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(frequencies in Hz, amplitudes in x's unit) of ``x`` sampled at the uniform times
-    ``t`` (s): a Hann-windowed FFT scaled so that a sine of amplitude A peaks at A, after
-    a cubic fitted over the window is removed (the slow command)."""
+    """(frequencies in Hz, amplitudes in x's unit) of ``x`` at the increasing times ``t``
+    (s): a Hann-windowed FFT scaled so that a sine of amplitude A peaks at A, after a
+    cubic fitted over the window is removed (the slow command). Samples at uneven times
+    (a real-time flight's) are first interpolated onto an even grid."""
+    steps = np.diff(t)
+    if not np.allclose(steps, steps.mean(), rtol=1e-6, atol=0.0):
+        even = np.linspace(t[0], t[-1], t.size)
+        t, x = even, np.interp(even, t, x)
     slow = np.polyval(np.polyfit(t - t[0], x, 3), t - t[0])
     window = np.hanning(x.size)
     amplitude = 2.0 * np.abs(np.fft.rfft((x - slow) * window)) / window.sum()
     return np.fft.rfftfreq(x.size, t[1] - t[0]), amplitude
 
 
-def second_half(run: TrackingRun) -> np.ndarray:
-    """The rows of ``run`` after half its duration."""
-    return run.t > 0.5 * run.t[-1]
+def second_half(t: np.ndarray) -> np.ndarray:
+    """The rows after half the time span of ``t``."""
+    return t > t[0] + 0.5 * (t[-1] - t[0])
 
 
-def attitude_oscillation(run: TrackingRun, min_hz: float = CYCLE_MIN_HZ) -> dict[str, float | str]:
-    """The largest spectral peak above ``min_hz`` of the desired roll and pitch (Eq. 14)
-    over the second half of ``run``: ``{"amplitude_rad", "frequency_hz", "command"}``."""
-    rows = second_half(run)
-    best = {"amplitude_rad": 0.0, "frequency_hz": 0.0, "command": COMMANDS[0]}
+def largest_oscillation(
+    t: np.ndarray, internals: np.ndarray, min_hz: float = CYCLE_MIN_HZ
+) -> dict[str, float | str] | None:
+    """The largest spectral peak above ``min_hz`` of the desired roll and pitch (Eq. 14,
+    ``cmd_phi``/``cmd_theta`` of the cascade's ``internals`` rows at times ``t``) over the
+    second half: ``{"amplitude_rad", "frequency_hz", "command"}``; None if that half has
+    too few samples (or non-finite ones) to tell."""
+    rows = second_half(t) if len(t) else np.zeros(0, dtype=bool)
+    if rows.sum() < MIN_SAMPLES or not np.isfinite(internals[rows][:, _COMMAND_COLUMNS]).all():
+        return None
+    best: dict[str, float | str] = {"amplitude_rad": -1.0}
     for name in COMMANDS:
-        f, a = amplitude_spectrum(run.t[rows], run.internals[rows, COLUMN[name]])
+        f, a = amplitude_spectrum(t[rows], internals[rows, COLUMN[name]])
         above = f > min_hz
         k = int(np.argmax(a[above]))
         if a[above][k] > best["amplitude_rad"]:
@@ -49,3 +64,10 @@ def attitude_oscillation(run: TrackingRun, min_hz: float = CYCLE_MIN_HZ) -> dict
                 "command": name,
             }
     return best
+
+
+def attitude_oscillation(
+    run: TrackingRun, min_hz: float = CYCLE_MIN_HZ
+) -> dict[str, float | str] | None:
+    """``largest_oscillation`` of an offline run."""
+    return largest_oscillation(run.t, run.internals, min_hz)

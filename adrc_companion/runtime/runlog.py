@@ -54,7 +54,10 @@ or raw command, per ``experiments.tracking``), pairing step ``k``'s internals wi
 state and reference of sample ``k + 1`` exactly as ``simulate_tracking`` does (the state
 a step produced), rectangle rule with the actual steps ``t[k+1] - t[k]``; so a flight
 fed the offline run's states reproduces its IAE. ``rms_error_m`` / ``max_error_m``: the
-3-D norm of the same position errors. Loop figures use the finite samples only. A metric
+3-D norm of the same position errors. ``attitude_oscillation``: the largest spectral
+peak above 0.3 Hz of ``cmd_phi`` / ``cmd_theta`` over the second half of the rows
+(``spectrum.largest_oscillation``; a limit cycle shows here, docs/tuning.md), None for
+fewer than 64 rows. Loop figures use the finite samples only. A metric
 whose inputs hold NaN or Inf is NaN, written as null; ``nan_rows`` counts the rows with a
 non-finite value in ``t``, state, reference, wrench, setpoint or internals.
 """
@@ -75,6 +78,7 @@ from matplotlib.figure import Figure
 
 from ..config import Config
 from ..control.cascade import INTERNALS, N_INTERNALS
+from ..experiments.spectrum import largest_oscillation
 from ..experiments.tracking import AXES, tracking_error
 
 OUTPUTS = ("actuator", "attitude", "rates")
@@ -261,6 +265,7 @@ def compute_metrics(cfg: Config, log: FlightLog, rate_hz: float) -> dict:
         **_position_error(error),
         "loop": _loop(log, rate_hz),
         "saturation": _saturation(log),
+        "attitude_oscillation": largest_oscillation(log.t, log.internals),
         "iae_against": {
             "position": tr.position_error_against,
             "attitude": tr.attitude_error_against,
@@ -434,7 +439,8 @@ def _cell(value: float | None, fmt: str) -> str:
 
 def format_summary(metrics: dict) -> str:
     """A few console lines: Table-4-style IAE (beside ``offline_iae`` when present),
-    position error, loop timing, saturation and NaN rows."""
+    position error, loop timing, saturation, the attitude command's oscillation and NaN
+    rows."""
     names = (*AXES, "sum")
     lines = ["IAE (Table 4)  " + "".join(f"{a:>9s}" for a in names)]
     for label, key in (("this run", "iae"), ("offline", "offline_iae")):
@@ -457,6 +463,12 @@ def format_summary(metrics: dict) -> str:
         "setpoint clipped: "
         + ", ".join(f"{c} {_cell(sat[f'{c}_pct'], '.1f')} %" for c in (*CHANNELS, "any"))
     )
+    osc = metrics.get("attitude_oscillation")
+    if osc:
+        lines.append(
+            f"attitude command: largest oscillation {osc['amplitude_rad']:.4f} rad at "
+            f"{osc['frequency_hz']:.1f} Hz ({osc['command']}; a limit cycle shows here)"
+        )
     if metrics.get("nan_rows"):
         lines.append(f"rows with NaN or Inf: {metrics['nan_rows']} (their metrics are n/a)")
     return "\n".join(lines)

@@ -267,3 +267,40 @@ def test_default_run_folders_are_unique(tmp_path):
     assert first != second and first.is_dir() and second.is_dir()
     assert re.fullmatch(r"\d{8}-\d{6}", first.name)
     assert re.fullmatch(r"\d{8}-\d{6}(-\d+)?", second.name)
+
+
+def with_command_sine(log: FlightLog, amplitude: float, hz: float, jitter: float = 0.0):
+    """``log`` with a sine of ``amplitude`` rad at ``hz`` added to cmd_theta, and its times
+    moved by up to ``jitter`` s (a real-time flight's uneven samples)."""
+    out = log.select(slice(None))
+    rng = np.random.default_rng(5)
+    out.t = log.t + jitter * rng.uniform(-1.0, 1.0, len(log.t)) * (np.arange(len(log.t)) > 0)
+    out.internals = log.internals.copy()
+    out.internals[:, COLUMN["cmd_theta"]] += amplitude * np.sin(2 * np.pi * hz * out.t)
+    return out
+
+
+@pytest.mark.parametrize("jitter", [0.0, 2e-4], ids=["even", "uneven"])
+def test_metrics_measure_a_cycle_in_the_attitude_command(jitter):
+    """A 0.1 rad, 5 Hz sine added to theta_d reads as such (the 2 s Proposed run's own
+    command, still in its start-up transient, peaks at 0.013 rad); unevenly timed samples
+    are interpolated first."""
+    osc = compute_metrics(CFG, with_command_sine(LOG, 0.1, 5.0, jitter), 1e3)[
+        "attitude_oscillation"
+    ]
+    assert osc["command"] == "cmd_theta"
+    assert osc["frequency_hz"] == pytest.approx(5.0, abs=1.0)
+    assert osc["amplitude_rad"] == pytest.approx(0.1, rel=0.15)
+    base = compute_metrics(CFG, LOG, 1e3)["attitude_oscillation"]
+    assert base["amplitude_rad"] < 0.2 * osc["amplitude_rad"]
+    assert "largest oscillation 0.1004 rad at 5.0 Hz (cmd_theta" in format_summary(
+        compute_metrics(CFG, with_command_sine(LOG, 0.1, 5.0), 1e3)
+    )
+
+
+def test_no_oscillation_measure_on_too_few_or_non_finite_rows():
+    assert compute_metrics(CFG, LOG.select(slice(0, 100)), 1e3)["attitude_oscillation"] is None
+    log = LOG.select(slice(None))
+    log.internals = log.internals.copy()
+    log.internals[-1, COLUMN["cmd_phi"]] = np.nan
+    assert compute_metrics(CFG, log, 1e3)["attitude_oscillation"] is None
