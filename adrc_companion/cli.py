@@ -7,9 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from .config import ConfigError, load_config, override, parse_set
-
-SET_HELP = "override a config value, e.g. --set controllers.proposed.position.w=5.5625"
+from .config import ConfigError, add_config_arguments, load_config, override, parse_set
 
 EPILOG = """examples:
   adrc-companion demo                                # sitl-mock + the helix over MAVLink
@@ -36,8 +34,7 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     r.add_argument("--out", type=Path, required=True, help="folder for results.json and PNGs")
-    r.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
+    add_config_arguments(r)
     r.add_argument("--quick", action="store_true", help="shortened run for tests (< 1 min)")
     s = sub.add_parser(
         "sensitivity",
@@ -48,8 +45,7 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     s.add_argument("--out", type=Path, required=True, help="folder for sensitivity.{md,json}")
-    s.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
-    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
+    add_config_arguments(s)
     s.add_argument(
         "--quick", action="store_true", help="short runs; the first 3 alternatives unless --only"
     )
@@ -60,8 +56,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog="example:\n  adrc-companion bench --json",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    b.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
-    b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
+    add_config_arguments(b)
     b.add_argument("--json", action="store_true", help="write one JSON object to stdout")
     b.add_argument("--seconds", type=float, default=1.0, help="time per measurement (s)")
     from .runtime.commands import add_parsers
@@ -73,7 +68,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        cfg = override(load_config(args.config), parse_set(getattr(args, "set", [])))
+        cfg = override(load_config(args.config), parse_set(args.set))
     except ConfigError as exc:
         print(f"adrc-companion: {exc}", file=sys.stderr)
         return 2

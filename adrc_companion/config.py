@@ -9,6 +9,7 @@ Every error names the file, the key and what is allowed.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 from collections.abc import Mapping
@@ -26,7 +27,16 @@ from sitl_mock.config import (
     section,
 )
 
-__all__ = ["Config", "ConfigError", "default_config_path", "load_config", "override", "parse_set"]
+__all__ = [
+    "Config",
+    "ConfigError",
+    "add_config_arguments",
+    "default_config_path",
+    "load_config",
+    "override",
+    "parse_set",
+    "resolved_yaml",
+]
 
 PI = math.pi
 
@@ -333,3 +343,38 @@ def parse_set(items: list[str]) -> dict[str, Any]:
             raise ConfigError(f"--set {item!r}: value is not valid YAML: {exc}") from None
         changes[path.strip()] = tuple(value) if isinstance(value, list) else value
     return changes
+
+
+def _plain(value: Any) -> Any:
+    """Tuples as lists, for ``yaml.safe_dump``."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def resolved_yaml(cfg: Config) -> str:
+    """Every value of ``cfg`` (after overrides) as YAML that ``load_config`` reads back."""
+    resolved = {
+        f.name: _plain(dataclasses.asdict(getattr(cfg, f.name)))
+        for f in dataclasses.fields(cfg)
+        if f.name != "source"
+    }
+    return (
+        f"# Every value of this config (source: {cfg.source}), after overrides.\n"
+        + yaml.safe_dump(resolved, sort_keys=False)
+    )
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--config FILE`` and ``--set KEY=VALUE`` (repeatable), as every command takes them."""
+    parser.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config value (repeatable), e.g. --set "
+        "controllers.proposed.position.boundary_layer=0.2",
+    )

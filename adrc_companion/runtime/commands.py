@@ -8,6 +8,8 @@ from pathlib import Path
 
 from sitl_mock.scheduling import add_loop_arguments
 
+from ..config import add_config_arguments
+
 FLY_EPILOG = """examples:
   adrc-companion fly --connect udpin:0.0.0.0:14540                      # PX4 SITL / sitl-mock
   adrc-companion fly --connect udpin:0.0.0.0:14540 --output attitude --trajectory hover
@@ -34,7 +36,7 @@ def add_parsers(sub) -> None:
     f.add_argument("--connect", required=True, metavar="URL",
                    help="pymavlink connection string: udpin:0.0.0.0:14540, udpout:HOST:PORT, "
                    "tcp:HOST:PORT, /dev/ttyACM0,921600")  # fmt: skip
-    f.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
+    add_config_arguments(f)
     f.add_argument(
         "--trajectory",
         default="helix",
@@ -80,7 +82,7 @@ def add_parsers(sub) -> None:
         epilog=DEMO_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    d.add_argument("--config", type=Path, help="YAML config (default: configs/paper.yaml)")
+    add_config_arguments(d)
     d.add_argument("--realtime", action="store_true", help="real time at 500 Hz, not lockstep")
     d.add_argument("--output", choices=("actuator", "attitude"), default="actuator")
     d.add_argument("--rate", type=float, default=500.0, help="control rate (Hz, whole ms period)")

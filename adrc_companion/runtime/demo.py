@@ -24,7 +24,7 @@ from pathlib import Path
 
 from sitl_mock.process import MockProcess
 
-from ..config import Config
+from ..config import Config, resolved_yaml
 from .loop import FlyOptions, fly
 
 
@@ -65,8 +65,11 @@ def demo(
     if abs(period_ms * 1e-3 - period_s) > 1e-9:
         raise ValueError("the demo's rate must give a whole number of ms per period")
     pace = ["--period", f"{period_s:g}"] + ([] if realtime else ["--lockstep"])
-    config = None if cfg.source.startswith("<") else cfg.source
-    mock = MockProcess(*pace, "--lockstep-timeout", "5", config=config, gcs=False)
+    # The mock flies the world of this config, --set overrides included.
+    log_dir.mkdir(parents=True, exist_ok=True)
+    world = log_dir / "sitl_mock_config.yaml"
+    world.write_text(resolved_yaml(cfg))
+    mock = MockProcess(*pace, "--lockstep-timeout", "5", config=str(world), gcs=False)
     if not quiet:
         print(f"adrc-companion demo: {mock.ready_line}", flush=True)
     try:

@@ -72,11 +72,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..config import Config
+from ..config import Config, resolved_yaml
 from ..control.cascade import INTERNALS, N_INTERNALS
 from ..experiments.spectrum import largest_oscillation
 from ..experiments.tracking import AXES, tracking_error
@@ -292,15 +291,6 @@ def _json_ready(value: Any) -> Any:
     return value
 
 
-def _plain(value: Any) -> Any:
-    """Dataclass values as YAML-safe dicts and lists."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
-
-
 def _write_config(folder: Path, cfg: Config) -> list[Path]:
     """``config.yaml`` (the source file verbatim under a header) and
     ``config_resolved.yaml`` (every value used, loadable with ``--config``)."""
@@ -316,16 +306,8 @@ def _write_config(folder: Path, cfg: Config) -> list[Path]:
     header += "# The values the run used, after any overrides: config_resolved.yaml.\n"
     verbatim = folder / "config.yaml"
     verbatim.write_text(header + body)
-    resolved = {
-        f.name: _plain(dataclasses.asdict(getattr(cfg, f.name)))
-        for f in dataclasses.fields(cfg)
-        if f.name != "source"
-    }
     full = folder / "config_resolved.yaml"
-    full.write_text(
-        f"# Every value of this run's config (source: {cfg.source}), after overrides.\n"
-        + yaml.safe_dump(resolved, sort_keys=False)
-    )
+    full.write_text(resolved_yaml(cfg))
     return [verbatim, full]
 
 
