@@ -225,18 +225,13 @@ class VariableGainESO(ExtendedStateObserver):
 
 
 def vgfeso_params(
-    lambda1: float = 0.6,
-    k: float = 50.0,
-    epsilon: float = 0.1,
-    L0: float = 0.0,
-    L_min: float = 0.0,
-    rule: str = "inside",
-    linear_zone: float = 0.0,
+    lambda1: float, k: float, epsilon: float, L0: float, L_min: float, rule: str, zone: float
 ) -> np.ndarray:
-    """The VGFESO's parameter vector (``VariableGainESO``), with the zone's two slopes."""
+    """The VGFESO's parameter vector (``VariableGainESO`` gives the defaults), with the linear
+    zone's two slopes."""
     return np.array(
         [
-            lambda1, k, epsilon, L0, L_min, GAIN_RULES.index(rule), linear_zone,
-            zone_slope(lambda1, linear_zone), zone_slope(2.0 * lambda1 - 1.0, linear_zone),
+            lambda1, k, epsilon, L0, L_min, GAIN_RULES.index(rule), zone,
+            zone_slope(lambda1, zone), zone_slope(2.0 * lambda1 - 1.0, zone),
         ]
     )  # fmt: skip
