@@ -122,13 +122,6 @@ def external_vertical(spec: CascadeSpec) -> CascadeSpec:
     return dataclasses.replace(spec, nominal=nominal)
 
 
-def block_params(values: np.ndarray, size: int) -> np.ndarray:
-    """A parameter vector padded with zeros to the kernel's fixed size."""
-    out = np.zeros(size)
-    out[: len(values)] = values
-    return out
-
-
 #: Batches of at least this many vehicles are stepped on all threads (numba ``prange``);
 #: smaller ones in the calling thread: their step is short enough that handing it to the
 #: threads costs about what it saves, and much more when other processes contend for the

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._channels import as_channels, shaped
+from ._channels import as_channels, block_params, shaped
 from .nonlinear import fal, sig, sign, zone_slope
 
 ESO_LINEAR, ESO_FINITE_TIME, ESO_FIXED_TIME, ESO_VARIABLE_GAIN = 0, 1, 2, 3
@@ -95,8 +95,7 @@ class ExtendedStateObserver:
     kind: int
 
     def __init__(self, params: np.ndarray, shape: tuple[int, ...] = ()) -> None:
-        self.params = np.zeros(N_ESO_PARAMS)  # padded: one compiled signature for every kind
-        self.params[: len(params)] = params
+        self.params = block_params(params, N_ESO_PARAMS)  # one compiled signature for all kinds
         self.shape = tuple(shape)
         self._z = np.zeros(4 * int(np.prod(self.shape, dtype=int)))
         self.reset()

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import Config, ISTDConfig, VGFESOConfig
-from .cascade import CascadeSpec, block_params, nominal_vector
+from ._channels import block_params
+from .cascade import CascadeSpec, nominal_vector
 from .differentiators import N_TD_PARAMS, TD_HAN, TD_ISTD, TD_SIGMOID, istd_params
 from .feedback import N_LAW_PARAMS
 from .observers import vgfeso_params

@@ -6,7 +6,8 @@ import numpy as np
 
 from ...config import Config
 from .. import specs
-from ..cascade import CascadeSpec, block_params
+from .._channels import block_params
+from ..cascade import CascadeSpec
 from ..feedback import LAW_PD
 from ..observers import ESO_LINEAR, N_ESO_PARAMS
 
