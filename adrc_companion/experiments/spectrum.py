@@ -50,20 +50,17 @@ def largest_oscillation(
     second half: ``{"amplitude_rad", "frequency_hz", "command"}``; None if that half has
     too few samples (or non-finite ones) to tell."""
     rows = second_half(t) if len(t) else np.zeros(0, dtype=bool)
-    if rows.sum() < MIN_SAMPLES or not np.isfinite(internals[rows][:, _COMMAND_COLUMNS]).all():
+    commands = internals[:, _COMMAND_COLUMNS][rows]
+    if len(commands) < MIN_SAMPLES or not np.isfinite(commands).all():
         return None
-    best: dict[str, float | str] = {"amplitude_rad": -1.0}
-    for name in COMMANDS:
-        f, a = amplitude_spectrum(t[rows], internals[rows, COLUMN[name]])
+    peaks = []
+    for name, x in zip(COMMANDS, commands.T, strict=True):
+        f, a = amplitude_spectrum(t[rows], x)
         above = f > min_hz
-        k = int(np.argmax(a[above]))
-        if a[above][k] > best["amplitude_rad"]:
-            best = {
-                "amplitude_rad": float(a[above][k]),
-                "frequency_hz": float(f[above][k]),
-                "command": name,
-            }
-    return best
+        f, a = f[above], a[above]
+        k = int(np.argmax(a))
+        peaks.append({"amplitude_rad": float(a[k]), "frequency_hz": float(f[k]), "command": name})
+    return max(peaks, key=lambda peak: peak["amplitude_rad"])
 
 
 def attitude_oscillation(
