@@ -93,6 +93,9 @@ def format_tables(results: dict) -> str:
         "(second half of the run; the limit cycle, PAPER_NOTES 5):"
     )
     for name, osc in results["attitude_oscillation"].items():
+        if osc is None:  # the run's commands went non-finite (or it was too short)
+            lines.append(f"{name:9s}     n/a")
+            continue
         lines.append(
             f"{name:9s}{osc['amplitude_rad']:8.4f} rad at {osc['frequency_hz']:5.2f} Hz "
             f"in {osc['command']}"

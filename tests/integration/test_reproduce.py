@@ -11,6 +11,7 @@ import pytest
 
 from adrc_companion.experiments.eso import COLUMNS, ESO_NAMES
 from adrc_companion.experiments.paper_values import TABLE4
+from adrc_companion.experiments.reproduce import format_tables
 from adrc_companion.experiments.tracking import AXES
 
 FIGURES = (
@@ -55,6 +56,13 @@ def test_reproduce_quick_writes_results_tables_and_figures(tmp_path: Path) -> No
     assert results["settings"]["experiments"]["tracking"]["start"] == "on_reference"
     assert results["settings"]["controllers"]["proposed"]["position"]["w"] == 0.5
     assert "Table 2" in proc.stdout and "Table 4" in proc.stdout
+    for name in ("Proposed", "ADRC"):
+        osc = results["attitude_oscillation"][name]
+        assert osc["command"] in ("cmd_phi", "cmd_theta") and osc["frequency_hz"] > 0.3
+        assert f"{osc['amplitude_rad']:8.4f} rad at" in proc.stdout
+    # A run whose commands went non-finite has no oscillation measure: the table says so.
+    results["attitude_oscillation"]["ADRC"] = None
+    assert "ADRC          n/a" in format_tables(results)
     assert "Section 4.4" in proc.stderr
     for name in FIGURES:
         assert (out / name).stat().st_size > 10_000, name
