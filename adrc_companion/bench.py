@@ -18,26 +18,33 @@ from .trajectories import helix
 
 DT = 0.001
 BATCHES = (1, 100, 1000, 10000)
+CHUNK = 50
 
 
 def _steps_per_second(cfg: Config, batch: int | None, seconds: float) -> float:
-    """Closed-loop steps (controller + plant, 1 ms) per second of wall time."""
+    """Closed-loop steps (controller + plant, 1 ms) per second of wall time, tracking the
+    Table 4 helix (from its start, Eqs. 65-66 disturbances on; every vehicle alike)."""
     n = 1 if batch is None else batch
+    yaw = cfg.experiments.tracking.yaw
     ctrl = CascadeController(CONTROLLERS["Proposed"](cfg), batch)
     plant = QuadrotorPlant(cfg.vehicle, cfg.disturbance, batch)
     plant.reset(initial_state(cfg))
-    ref, rate = helix(0.0, cfg.experiments.tracking.yaw)
+    ref, rate = helix(0.0, yaw)
     ctrl.reset(plant.state, ref, rate)
-    refs = np.broadcast_to(ref, (n, 4)) if batch else ref
-    plant.step(ctrl.step(refs, plant.state, DT), 0.0, DT)  # compile before timing
-    steps, t0 = 0, time.perf_counter()
+    chunk = np.arange(CHUNK) * DT
+    first = ref if batch is None else np.broadcast_to(ref, (n, 4))
+    plant.step(ctrl.step(first, plant.state, DT), 0.0, DT)  # compile before timing
+    steps, t0 = 1, time.perf_counter()
     while True:
-        for _ in range(50):
-            plant.step(ctrl.step(refs, plant.state, DT), steps * DT, DT)
+        # The references of the next CHUNK steps, the same for every vehicle (views, no copy).
+        refs, _ = helix(steps * DT + chunk, yaw)
+        rows = refs if batch is None else np.broadcast_to(refs[:, None, :], (CHUNK, n, 4))
+        for k in range(CHUNK):
+            plant.step(ctrl.step(rows[k], plant.state, DT), steps * DT, DT)
             steps += 1
         elapsed = time.perf_counter() - t0
         if elapsed >= seconds:
-            return steps / elapsed
+            return (steps - 1) / elapsed
 
 
 def run_bench(cfg: Config, seconds: float = 1.0) -> dict:

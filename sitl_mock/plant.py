@@ -18,6 +18,11 @@ paper's small-rotation assumption), with the gyroscopic signs of Eq. 5
 (Eq. 7 prints the pitch term with the opposite sign). The disturbances of
 Eqs. 65-66 enter as configured: position ones as accelerations (Eq. 9) or
 forces; attitude ones as torques (Eq. 7) or angular accelerations.
+
+Speed (the batch benchmark): the kernel multiplies by reciprocals computed once with the
+parameters, and takes the later RK4 stages' sines and cosines from the first stage's by
+angle addition (``_stage_trig``). Both agree with the direct forms to about an ulp; hover
+thrust still gives an exact equilibrium.
 """
 
 from __future__ import annotations
@@ -33,7 +38,11 @@ STATE_SIZE = 12
     range(14)
 )
 P_POS_FORCE, P_ATT_TORQUE, P_FMIN = 14, 15, 16
-N_PARAMS = 17
+# Derived once with the parameters: the kernel multiplies where the equations divide (a
+# division costs several multiplications, and RK4 makes some forty a step).
+(P_INV_MASS, P_INV_JX, P_INV_JY, P_INV_JZ, P_INV_TAU, P_INV_KAPPA) = range(17, 23)
+P_YAW_RATIO, P_HALF_INV_ARM, P_QUARTER_INV_YAW_RATIO = 23, 24, 25
+N_PARAMS = 26
 
 
 def params_vector(vehicle: VehicleConfig, disturbance: DisturbanceConfig | None) -> np.ndarray:
@@ -53,6 +62,13 @@ def params_vector(vehicle: VehicleConfig, disturbance: DisturbanceConfig | None)
     if disturbance is not None:
         p[P_POS_FORCE] = disturbance.position_units == "force"
         p[P_ATT_TORQUE] = disturbance.attitude_units == "torque"
+    p[P_INV_MASS] = 1.0 / vehicle.mass
+    p[P_INV_JX : P_INV_JZ + 1] = [1.0 / j for j in vehicle.inertia]
+    p[P_INV_TAU] = 1.0 / vehicle.motor_time_constant if vehicle.motor_time_constant > 0 else 0.0
+    p[P_INV_KAPPA] = 1.0 / vehicle.thrust_coefficient
+    p[P_YAW_RATIO] = vehicle.moment_coefficient / vehicle.thrust_coefficient
+    p[P_HALF_INV_ARM] = 0.5 / vehicle.arm_length
+    p[P_QUARTER_INV_YAW_RATIO] = 0.25 / p[P_YAW_RATIO]
     return p
 
 
@@ -65,12 +81,12 @@ PARALLEL_MIN_BATCH = 256
 @njit(cache=True, inline="always")
 def allocate(u_t, t_phi, t_theta, t_psi, p):
     """Rotor thrusts (N) for a wrench, Eq. 6 inverted and clipped to [min, max]."""
-    arm, c = p[P_ARM], p[P_CN] / p[P_KAPPA]
+    h, q = p[P_HALF_INV_ARM], p[P_QUARTER_INV_YAW_RATIO]
     lo, hi = p[P_FMIN], p[P_FMAX]
-    f0 = 0.25 * u_t - 0.5 * t_theta / arm + 0.25 * t_psi / c
-    f1 = 0.25 * u_t - 0.5 * t_phi / arm - 0.25 * t_psi / c
-    f2 = 0.25 * u_t + 0.5 * t_theta / arm + 0.25 * t_psi / c
-    f3 = 0.25 * u_t + 0.5 * t_phi / arm - 0.25 * t_psi / c
+    f0 = 0.25 * u_t - h * t_theta + q * t_psi
+    f1 = 0.25 * u_t - h * t_phi - q * t_psi
+    f2 = 0.25 * u_t + h * t_theta + q * t_psi
+    f3 = 0.25 * u_t + h * t_phi - q * t_psi
     return (
         min(max(f0, lo), hi),
         min(max(f1, lo), hi),
@@ -82,56 +98,90 @@ def allocate(u_t, t_phi, t_theta, t_psi, p):
 @njit(cache=True, inline="always")
 def _rotor_wrench(f, p):
     """Thrust, torques (Eq. 6) and the gyroscopic rotor speed of the 4 rotor thrusts ``f``."""
-    arm, kappa = p[P_ARM], p[P_KAPPA]
+    arm, inv_kappa = p[P_ARM], p[P_INV_KAPPA]
     u_t = f[0] + f[1] + f[2] + f[3]
     t_phi = arm * (f[3] - f[1])
     t_theta = arm * (f[2] - f[0])
-    t_psi = p[P_CN] / kappa * (f[0] - f[1] + f[2] - f[3])
+    t_psi = p[P_YAW_RATIO] * (f[0] - f[1] + f[2] - f[3])
     # An RK4 stage of a fast motor lag can dip below zero thrust; a rotor cannot spin faster
     # than 0 in reverse here, so the gyroscopic speed uses the thrust clipped at zero.
     omega_r = (
-        np.sqrt(max(f[0], 0.0) / kappa)
-        - np.sqrt(max(f[1], 0.0) / kappa)
-        + np.sqrt(max(f[2], 0.0) / kappa)
-        - np.sqrt(max(f[3], 0.0) / kappa)
+        np.sqrt(max(f[0], 0.0) * inv_kappa)
+        - np.sqrt(max(f[1], 0.0) * inv_kappa)
+        + np.sqrt(max(f[2], 0.0) * inv_kappa)
+        - np.sqrt(max(f[3], 0.0) * inv_kappa)
     )
     return u_t, t_phi, t_theta, t_psi, omega_r
 
 
 @njit(cache=True, inline="always")
-def _derivative(s, w, f, f_cmd, d, p):
-    """d/dt of [state(12), rotor thrusts(4)]: ``s`` the 12 state values, ``f`` and ``f_cmd``
-    the 4 actual and commanded rotor thrusts, ``w = _rotor_wrench(f, p)``, ``d`` the 6
-    disturbance values; returns 16."""
-    m = p[P_MASS]
+def _derivative(s, trig, w, f, f_cmd, d, p):
+    """d/dt of [state(12), rotor thrusts(4)]: ``s`` the 12 state values, ``trig`` the sines
+    and cosines of its three angles (``_angle_trig``), ``f`` and ``f_cmd`` the 4 actual and
+    commanded rotor thrusts, ``w = _rotor_wrench(f, p)``, ``d`` the 6 disturbance values;
+    returns 16."""
+    inv_m = p[P_INV_MASS]
     u_t, t_phi, t_theta, t_psi, omega_r = w
-    sf, cf = np.sin(s[6]), np.cos(s[6])
-    st, ct = np.sin(s[7]), np.cos(s[7])
-    sp, cp = np.sin(s[8]), np.cos(s[8])
-    pos_scale = 1.0 / m if p[P_POS_FORCE] else 1.0
-    a = u_t / m
-    ax = -p[P_KX] / m * s[3] + (cf * st * cp + sf * sp) * a + pos_scale * d[0]
-    ay = -p[P_KY] / m * s[4] + (cf * st * sp - sf * cp) * a + pos_scale * d[1]
-    az = -p[P_KZ] / m * s[5] - p[P_G] + cf * ct * a + pos_scale * d[2]
+    sf, cf, st, ct, sp, cp = trig
+    pos_scale = inv_m if p[P_POS_FORCE] else 1.0
+    a = u_t / p[P_MASS]  # divided: hover thrust m g then gives exactly g, an exact equilibrium
+    ax = -p[P_KX] * inv_m * s[3] + (cf * st * cp + sf * sp) * a + pos_scale * d[0]
+    ay = -p[P_KY] * inv_m * s[4] + (cf * st * sp - sf * cp) * a + pos_scale * d[1]
+    az = -p[P_KZ] * inv_m * s[5] - p[P_G] + cf * ct * a + pos_scale * d[2]
     jx, jy, jz, jr = p[P_JX], p[P_JY], p[P_JZ], p[P_JR]
     dphi, dtheta, dpsi = s[9], s[10], s[11]
     att_torque = p[P_ATT_TORQUE] != 0.0
     n_phi = d[3] if att_torque else d[3] * jx
     n_theta = d[4] if att_torque else d[4] * jy
     n_psi = d[5] if att_torque else d[5] * jz
-    ddphi = (dtheta * dpsi * (jy - jz) - jr * omega_r * dtheta + t_phi + n_phi) / jx
-    ddtheta = (dphi * dpsi * (jz - jx) + jr * omega_r * dphi + t_theta + n_theta) / jy
-    ddpsi = (dphi * dtheta * (jx - jy) + t_psi + n_psi) / jz
-    tau_m = p[P_TAU]
-    lag = tau_m > 0.0
+    ddphi = (dtheta * dpsi * (jy - jz) - jr * omega_r * dtheta + t_phi + n_phi) * p[P_INV_JX]
+    ddtheta = (dphi * dpsi * (jz - jx) + jr * omega_r * dphi + t_theta + n_theta) * p[P_INV_JY]
+    ddpsi = (dphi * dtheta * (jx - jy) + t_psi + n_psi) * p[P_INV_JZ]
+    inv_tau = p[P_INV_TAU]
+    lag = inv_tau > 0.0
     return (
         s[3], s[4], s[5], ax, ay, az,
         dphi, dtheta, dpsi, ddphi, ddtheta, ddpsi,
-        (f_cmd[0] - f[0]) / tau_m if lag else 0.0,
-        (f_cmd[1] - f[1]) / tau_m if lag else 0.0,
-        (f_cmd[2] - f[2]) / tau_m if lag else 0.0,
-        (f_cmd[3] - f[3]) / tau_m if lag else 0.0,
+        (f_cmd[0] - f[0]) * inv_tau if lag else 0.0,
+        (f_cmd[1] - f[1]) * inv_tau if lag else 0.0,
+        (f_cmd[2] - f[2]) * inv_tau if lag else 0.0,
+        (f_cmd[3] - f[3]) * inv_tau if lag else 0.0,
     )  # fmt: skip
+
+
+#: Largest angle step (rad) of an RK4 stage that is taken by angle addition (``_turned``); the
+#: truncation of its series there is below 1e-20, far under the rounding of the sum itself.
+SMALL_TURN = 0.02
+
+
+@njit(cache=True, inline="always")
+def _angle_trig(s):
+    """``(sf, cf, st, ct, sp, cp)``: sines and cosines of the state's three angles."""
+    return np.sin(s[6]), np.cos(s[6]), np.sin(s[7]), np.cos(s[7]), np.sin(s[8]), np.cos(s[8])
+
+
+@njit(cache=True, inline="always")
+def _turned(s, c, angle, d):
+    """``sin, cos`` of ``angle = a + d`` given ``s = sin a``, ``c = cos a``: for ``|d| <=
+    SMALL_TURN`` by angle addition with the Taylor series of ``sin d`` to d^7 and ``cos d`` to
+    d^6, else from ``angle`` itself."""
+    if abs(d) > SMALL_TURN:
+        return np.sin(angle), np.cos(angle)
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))
+    return s * cd + c * sd, c * cd - s * sd
+
+
+@njit(cache=True, inline="always")
+def _stage_trig(s, trig0, k, h):
+    """``_angle_trig`` of the stage state ``s = s0 + h k``, turned from ``trig0`` (that of
+    ``s0``): the stages' angles differ from the step's start by a rate times at most ``dt``,
+    and four sines and cosines of three angles per step were a third of the plant's time."""
+    sf, cf = _turned(trig0[0], trig0[1], s[6], h * k[6])
+    st, ct = _turned(trig0[2], trig0[3], s[7], h * k[7])
+    sp, cp = _turned(trig0[4], trig0[5], s[8], h * k[8])
+    return sf, cf, st, ct, sp, cp
 
 
 @njit(cache=True, inline="always")
@@ -152,7 +202,7 @@ def _disturbance(dist, r):
     return (dist[r, 0], dist[r, 1], dist[r, 2], dist[r, 3], dist[r, 4], dist[r, 5])
 
 
-assert N_PARAMS == 17
+assert N_PARAMS == 26
 
 
 @njit(cache=True, inline="always")
@@ -161,7 +211,8 @@ def _params(p):
     reference-counted, an atomic operation per call)."""
     return (
         p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8],
-        p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16],
+        p[9], p[10], p[11], p[12], p[13], p[14], p[15], p[16], p[17],
+        p[18], p[19], p[20], p[21], p[22], p[23], p[24], p[25],
     )  # fmt: skip
 
 
@@ -178,21 +229,22 @@ def _rk4_vehicle(i, state, rotor, wrench, dist, params, dt):
     )  # fmt: skip
     f0 = (rotor[i, 0], rotor[i, 1], rotor[i, 2], rotor[i, 3])
     d0, d1, d2 = _disturbance(dist, 0), _disturbance(dist, 1), _disturbance(dist, 2)
-    k1 = _derivative(s0, _rotor_wrench(f0, p), f0, fc, d0, p)
+    trig0 = _angle_trig(s0)
+    k1 = _derivative(s0, trig0, _rotor_wrench(f0, p), f0, fc, d0, p)
     s, f = _stage(s0, f0, k1, 0.5 * dt)
     w = _rotor_wrench(f, p)
-    k2 = _derivative(s, w, f, fc, d1, p)
+    k2 = _derivative(s, _stage_trig(s, trig0, k1, 0.5 * dt), w, f, fc, d1, p)
     # Without motor lag the thrusts' derivatives are 0.0: the three later stages have the
     # same f = f0 + h * 0.0 (bit for bit, h = dt/2 or dt), so the same rotor wrench.
     lag = p[P_TAU] > 0.0
     s, f = _stage(s0, f0, k2, 0.5 * dt)
     if lag:
         w = _rotor_wrench(f, p)
-    k3 = _derivative(s, w, f, fc, d1, p)
+    k3 = _derivative(s, _stage_trig(s, trig0, k2, 0.5 * dt), w, f, fc, d1, p)
     s, f = _stage(s0, f0, k3, dt)
     if lag:
         w = _rotor_wrench(f, p)
-    k4 = _derivative(s, w, f, fc, d2, p)
+    k4 = _derivative(s, _stage_trig(s, trig0, k3, dt), w, f, fc, d2, p)
     for j in range(16):
         incr = dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
         if j < 12:

@@ -63,7 +63,7 @@ def thrust_and_attitude_sc(
     sp, cp = sin_psi, cos_psi
     a_fwd = cp * vx + sp * vy
     a_side = sp * vx - cp * vy
-    horizontal = math.hypot(a_fwd, a_side)
+    horizontal = math.sqrt(a_fwd * a_fwd + a_side * a_side)
     bound = vz * tan_tilt_max
     if horizontal > bound:
         scale = bound / horizontal
@@ -71,6 +71,6 @@ def thrust_and_attitude_sc(
         a_side *= scale
         limited = True
     theta_d = math.atan2(a_fwd, vz)
-    phi_d = math.atan2(a_side, math.hypot(a_fwd, vz))
+    phi_d = math.atan2(a_side, math.sqrt(a_fwd * a_fwd + vz * vz))
     u_t = mass * math.sqrt(a_fwd * a_fwd + a_side * a_side + vz * vz)
     return u_t, phi_d, theta_d, limited

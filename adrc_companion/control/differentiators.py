@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from ._channels import as_channels, shaped
-from .nonlinear import isig, sig, sign
+from .nonlinear import isig, sig, sign, tanh
 
 TD_HAN, TD_SIGMOID, TD_ISTD = 0, 1, 2
 N_TD_PARAMS = 6
@@ -43,7 +43,7 @@ def td_acceleration(kind: int, p: np.ndarray, x1: float, x2: float, v: float) ->
     if kind == TD_HAN:
         return -r * sign(e + x2 * abs(x2) / (2.0 * r))
     mu0, mu1, mu2, mu3 = p[1], p[2], p[3], p[4]
-    return -r * r * (0.5 * mu0 * np.tanh(0.5 * mu1 * e) + 0.5 * mu2 * np.tanh(0.5 * mu3 * x2 / r))
+    return -r * r * (0.5 * mu0 * tanh(0.5 * mu1 * e) + 0.5 * mu2 * tanh(0.5 * mu3 * x2 / r))
 
 
 @njit(cache=True)

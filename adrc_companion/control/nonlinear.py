@@ -52,14 +52,40 @@ def fal(x: float, a: float, delta: float, slope: float) -> float:
     return sig(x, a)
 
 
+#: Moshier's rational approximation of tanh on |x| <= 0.625 (Cephes ``tanh.c``):
+#: ``tanh x = x + x^3 P(x^2) / Q(x^2)``, within 1 ulp of the exact value there.
+_TANH_P = (-9.64399179425052238628e-1, -9.92877231001918586564e1, -1.61468768441708447952e3)
+_TANH_Q = (1.12811678491632931402e2, 2.23548839060100448583e3, 4.84406305325125486048e3)
+
+
+@njit(cache=True, inline="always")
+def tanh(x: float) -> float:
+    """``tanh(x)`` within 1.4 ulp (libm's: 1.2), inlined: a rational function for
+    ``|x| <= 0.625`` and ``1 - 2 / (exp(2|x|) + 1)`` beyond.
+
+    The TDs' arguments are almost always in the rational range, where this costs a third
+    of a call to libm's ``tanh``: twelve of them a control step were a fifth of the
+    cascade's time (docs/results.md, speed).
+    """
+    z = abs(x)
+    if z > 0.625:
+        r = 1.0 - 2.0 / (math.exp(2.0 * z) + 1.0)
+        return r if x > 0.0 else -r
+    s = x * x
+    p = (_TANH_P[0] * s + _TANH_P[1]) * s + _TANH_P[2]
+    q = ((s + _TANH_Q[0]) * s + _TANH_Q[1]) * s + _TANH_Q[2]
+    return x + x * s * (p / q)
+
+
 @njit(cache=True, inline="always")
 def isig(x: float) -> float:
     """Improved sigmoid ``2 / (1 + exp(-x)) - 1`` of Eq. 18, as ``tanh(x / 2)``.
 
-    The two are equal; the tanh form cannot overflow for large ``|x|``.
-    Near zero ``isig(x) ≈ x / 2`` (Eq. 21 drops the factor 1/2).
+    The two are equal; the tanh form keeps its relative accuracy near zero, where the
+    printed form loses it to cancellation. Near zero ``isig(x) ≈ x / 2`` (Eq. 21 drops
+    the factor 1/2).
     """
-    return math.tanh(0.5 * x)
+    return tanh(0.5 * x)
 
 
 @njit(cache=True, inline="always")

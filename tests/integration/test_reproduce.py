@@ -75,6 +75,17 @@ def test_help_shows_examples() -> None:
         assert "example" in proc.stdout
 
 
+def test_bench_json_has_the_documented_figures() -> None:
+    """``bench --json`` (short measurements): one JSON object on stdout with the single-vehicle
+    and batch figures the docs quote; no figure is asserted (a benchmark, not a test)."""
+    proc = run_cli("bench", "--json", "--seconds", "0.05", timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["single_us_per_step"] > 0.0 and result["realtime_factor"] > 0.0
+    assert set(result["batch_vehicle_steps_per_s"]) == {"1", "100", "1000", "10000"}
+    assert all(v > 0.0 for v in result["batch_vehicle_steps_per_s"].values())
+
+
 def test_bad_config_is_a_clear_error_not_a_traceback(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("nominal:\n  mass: -1\n")

@@ -1,4 +1,4 @@
-"""The shared nonlinearities of Section 3.1 / Eq. 18: sign, sig^a, isig, sat."""
+"""The shared nonlinearities of Section 3.1 / Eq. 18: sign, sig^a, isig, tanh, sat."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from adrc_companion.control.nonlinear import fal, isig, sat, sig, sign, zone_slope
+from adrc_companion.control.nonlinear import fal, isig, sat, sig, sign, tanh, zone_slope
 
 XS = np.concatenate([-np.logspace(-8, 2, 41), [0.0], np.logspace(-8, 2, 41)])
 
@@ -42,6 +42,24 @@ def test_sig_with_exponent_one_is_identity_and_zero_exponent_is_sign():
     for x in XS:
         assert sig(float(x), 1.0) == pytest.approx(x, rel=1e-15, abs=0.0)
         assert sig(float(x), 0.0) == sign(float(x))
+
+
+@pytest.mark.parametrize("bound", [1e-6, 0.625, 3.0, 30.0])
+def test_tanh_within_one_and_a_half_ulp_of_extended_precision(bound):
+    """Against tanh in x87 extended precision on 20000 points of |x| <= bound: at most 1.5 ulp
+    (both sides of the rational range's edge 0.625 included); libm's tanh is 1.2 here."""
+    x = np.random.default_rng(3).uniform(-bound, bound, 20000)
+    exact = np.tanh(x.astype(np.longdouble))
+    got = np.array([tanh(float(v)) for v in x])
+    ulp = np.abs((got - exact) / np.spacing(np.abs(exact).astype(float))).astype(float)
+    assert ulp.max() <= 1.5
+
+
+def test_tanh_special_values():
+    assert tanh(0.0) == 0.0
+    assert tanh(math.inf) == 1.0 and tanh(-math.inf) == -1.0
+    assert tanh(800.0) == 1.0 and tanh(-800.0) == -1.0
+    assert math.isnan(tanh(math.nan))
 
 
 def test_isig_equals_eq18_form():

@@ -22,7 +22,14 @@ from sitl_mock.config import (
     load_world,
 )
 from sitl_mock.disturbances import SinusoidalDisturbance
-from sitl_mock.plant import PARALLEL_MIN_BATCH, QuadrotorPlant
+from sitl_mock.plant import (
+    PARALLEL_MIN_BATCH,
+    SMALL_TURN,
+    QuadrotorPlant,
+    _angle_trig,
+    _stage_trig,
+    _turned,
+)
 
 PAPER = Path(__file__).resolve().parents[2] / "configs" / "paper.yaml"
 DT = 1e-3
@@ -238,6 +245,40 @@ def test_step_rejects_non_positive_dt():
     for dt in (0.0, -1e-3, math.nan):
         with pytest.raises(ValueError, match="dt"):
             plant.step(HOVER, 0.0, dt)
+
+
+def test_turned_trig_matches_extended_precision():
+    """``_turned`` (angle addition, |d| <= SMALL_TURN) against sin/cos of a + d in x87 extended
+    precision: within 2.3e-16 (about 2 ulp of 1) over 20000 angles; past SMALL_TURN it is
+    np.sin/np.cos of the angle itself."""
+    rng = np.random.default_rng(7)
+    a = rng.uniform(-math.pi, math.pi, 20000)
+    d = rng.uniform(-SMALL_TURN, SMALL_TURN, a.size)
+    exact = a.astype(np.longdouble) + d.astype(np.longdouble)
+    worst = 0.0
+    for ai, di, ei in zip(a, d, exact, strict=True):
+        s, c = _turned(math.sin(ai), math.cos(ai), float(ei), di)
+        worst = max(worst, abs(s - float(np.sin(ei))), abs(c - float(np.cos(ei))))
+    assert worst <= 2.3e-16
+    angle = 0.3 + 2.0 * SMALL_TURN
+    assert _turned(math.sin(0.3), math.cos(0.3), angle, 2.0 * SMALL_TURN) == (
+        np.sin(angle),
+        np.cos(angle),
+    )
+
+
+@pytest.mark.parametrize("rate", [0.5, 30.0], ids=["turned", "past-small-turn"])
+def test_stage_trig_is_the_trig_of_the_stage_angles(rate):
+    """The RK4 stages' sines and cosines, turned from the step's start, equal those of the stage
+    state's own angles to 3e-16, for slow rates (angle addition) and fast ones (direct)."""
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        s0 = rng.uniform(-1.5, 1.5, 12)
+        k = rng.uniform(-rate, rate, 12)
+        for h in (0.5 * DT, DT):
+            s = s0 + h * k
+            got = _stage_trig(s, _angle_trig(s0), k, h)
+            np.testing.assert_allclose(got, _angle_trig(s), rtol=0, atol=3e-16)
 
 
 # --------------------------------------------------------------------------- disturbances
