@@ -83,8 +83,8 @@ def test_lockstep_flight_equals_offline(mock_factory, tmp_path, wait):
         assert value == pytest.approx(offline[axis], rel=1e-2), axis
     assert metrics["iae"]["sum"] == pytest.approx(offline["sum"], rel=1e-12)
     # An offline run on float64 states (what ODOMETRY's float32 rounds away) is within
-    # 1 mm too, but not bit for bit (9 um over the demo's 20 s helix). Without the limit-cycle
-    # remedies (docs/paper-notes.md, point 5) the cycle amplified that rounding to 43 mm.
+    # 1 mm too, but not bit for bit (6 um over the demo's 20 s helix). Without the limit-cycle
+    # remedies (docs/paper-notes.md, point 5) the cycle amplifies that rounding to 29 mm.
     exact = mirror_flight(cfg, traj, norm, 2000, engage_us=engage_us, telemetry="exact")
     k = min(len(exact.t), len(mirror.t))
     drift = np.abs(exact.truth[:k, :3] - mirror.truth[:k, :3]).max()

@@ -3,20 +3,24 @@ config, back as soon as either of its two remedies is taken away.
 
 Proposed on the Table 4 scenario (20 s of the helix) and hovering at its start point
 under the same disturbances. The measure is the largest spectral peak of the desired
-roll/pitch above 0.3 Hz over the second half of the run
-(``spectrum.attitude_oscillation``). Measured (rad, 1 ms control period; the VGFESO's
-linear zone, the position STW's boundary layer):
+roll/pitch over the second half of the run (``spectrum.attitude_oscillation``), above
+0.3 Hz and above 1 Hz. Measured (rad, 1 ms control period; the VGFESO's linear zone,
+the position STW's boundary layer):
 
-    linear zone  boundary layer  helix              hover               helix IAE sum
-    1e-4         0.1             0.0072 at 0.7 Hz   0.00078 at 0.8 Hz   0.939  (paper.yaml)
-    0            0.1             0.0172 at 5.7 Hz   0.0180 at 5.7 Hz    0.941
-    1e-4         0               0.0218 at 2.1 Hz   0.0202 at 2.1 Hz    0.946
-    0            0               0.0177 at 5.8 Hz   0.0184 at 5.8 Hz    0.972  (Eqs. 29, 50-51)
+    zone  layer  helix > 0.3 Hz     helix > 1 Hz        hover > 0.3 Hz     helix IAE sum
+    1e-4  0.1    0.0072 at 0.7 Hz   0.0016 at 1.1 Hz    0.00078 at 0.8 Hz  0.939 (paper.yaml)
+    0     0.1    0.0172 at 5.7 Hz   0.0172 at 5.7 Hz    0.0135 at 5.7 Hz   0.941
+    1e-4  0      0.0218 at 2.1 Hz   0.0218 at 2.1 Hz    0.0202 at 2.1 Hz   0.946
+    0     0      0.0149 at 2.5 Hz   0.0149 at 2.5 Hz    0.0167 at 5.8 Hz   0.997 (Eqs. 29, 50-51)
 
 A cycle is the same in hover as on the helix. The chosen config's 0.7 Hz peak on the
 helix is not one: it is the loop ringing after the position ISTD's kinks at the helix's
-velocity reversals, and it is not there in hover. At the demo's 2 ms period the chosen
-config gives 0.0071 rad on the helix (0.0400 at 4.2 Hz with neither remedy).
+velocity reversals, and it is not there in hover; the cycles are at 2-6 Hz, so the
+helix cases are judged above 1 Hz. Without the remedies the figures are chaotic: a
+last-bit change of the arithmetic moves them by tens of percent (0.0177 at 5.8 Hz and
+0.0184 in hover before the faster plant and tanh of 2026-12-15), the chosen config's by
+less than 1e-10. At the demo's 2 ms period the chosen config gives 0.0071 rad on the
+helix (0.0026 above 1 Hz; 0.029 at 4.3 Hz with neither remedy).
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ import math
 import pytest
 
 from adrc_companion.config import load_config, override
-from adrc_companion.experiments.spectrum import attitude_oscillation
+from adrc_companion.experiments.spectrum import CYCLE_MIN_HZ, attitude_oscillation
 from adrc_companion.experiments.tracking import simulate_tracking
 from adrc_companion.trajectories import Hover
 
@@ -35,12 +39,14 @@ pytestmark = pytest.mark.slow
 ZONE = "observers.vgfeso.linear_zone"
 LAYER = "controllers.proposed.position.boundary_layer"
 HOVER = Hover((0.5, 0.0, 0.8), math.pi / 3)
+#: The cycles without the remedies are at 2-6 Hz, the helix's ringing at 0.7 Hz (Hz).
+CYCLE_BAND_HZ = 1.0
 
 
-def oscillation(control_period=None, trajectory=None, **changes: float) -> float:
+def oscillation(control_period=None, trajectory=None, min_hz=CYCLE_MIN_HZ, **changes) -> float:
     cfg = override(load_config(), {ZONE if k == "zone" else LAYER: v for k, v in changes.items()})
     run = simulate_tracking(cfg, "Proposed", control_period=control_period, trajectory=trajectory)
-    return attitude_oscillation(run)["amplitude_rad"]
+    return attitude_oscillation(run, min_hz)["amplitude_rad"]
 
 
 @pytest.mark.parametrize(
@@ -53,6 +59,8 @@ def test_the_chosen_config_has_no_limit_cycle(control_period, trajectory, bound)
     assert cfg.observers.vgfeso.linear_zone > 0.0
     assert cfg.controllers.proposed.position.boundary_layer > 0.0
     assert oscillation(control_period, trajectory) < bound
+    if trajectory is None:
+        assert oscillation(control_period, min_hz=CYCLE_BAND_HZ) < 0.004
 
 
 @pytest.mark.parametrize(
@@ -66,4 +74,4 @@ def test_the_chosen_config_has_no_limit_cycle(control_period, trajectory, bound)
     ids=["no_linear_zone", "no_boundary_layer", "neither", "neither_hover"],
 )
 def test_without_either_remedy_the_cycle_returns(removed, trajectory):
-    assert oscillation(trajectory=trajectory, **removed) > 0.015
+    assert oscillation(trajectory=trajectory, min_hz=CYCLE_BAND_HZ, **removed) > 0.01
