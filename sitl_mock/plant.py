@@ -21,8 +21,11 @@ forces; attitude ones as torques (Eq. 7) or angular accelerations.
 
 Speed (the batch benchmark): the kernel multiplies by reciprocals computed once with the
 parameters, and takes the later RK4 stages' sines and cosines from the first stage's by
-angle addition (``_stage_trig``). Both agree with the direct forms to about an ulp; hover
-thrust still gives an exact equilibrium.
+angle addition (``_stage_trig``); both agree with the direct forms to about an ulp, and
+hover thrust still gives an exact equilibrium. Vehicles are integrated in groups of
+``LANES``, laid out lane by lane so that the compiler vectorises the RK4 across them; a
+vehicle whose stages turn by more than ``SMALL_TURN`` is redone alone with sin/cos. The
+result is the same, bit for bit, as integrating each vehicle alone.
 """
 
 from __future__ import annotations
@@ -161,16 +164,22 @@ def _angle_trig(s):
 
 
 @njit(cache=True, inline="always")
-def _turned(s, c, angle, d):
-    """``sin, cos`` of ``angle = a + d`` given ``s = sin a``, ``c = cos a``: for ``|d| <=
-    SMALL_TURN`` by angle addition with the Taylor series of ``sin d`` to d^7 and ``cos d`` to
-    d^6, else from ``angle`` itself."""
-    if abs(d) > SMALL_TURN:
-        return np.sin(angle), np.cos(angle)
+def _rotated(s, c, d):
+    """``sin(a + d), cos(a + d)`` from ``s = sin a``, ``c = cos a`` for ``|d| <= SMALL_TURN``:
+    angle addition with the Taylor series of ``sin d`` to d^7 and ``cos d`` to d^6."""
     d2 = d * d
     sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
     cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))
     return s * cd + c * sd, c * cd - s * sd
+
+
+@njit(cache=True, inline="always")
+def _turned(s, c, angle, d):
+    """``sin, cos`` of ``angle = a + d`` given ``s = sin a``, ``c = cos a``: ``_rotated`` for
+    ``|d| <= SMALL_TURN``, else from ``angle`` itself."""
+    if abs(d) > SMALL_TURN:
+        return np.sin(angle), np.cos(angle)
+    return _rotated(s, c, d)
 
 
 @njit(cache=True, inline="always")
@@ -181,6 +190,16 @@ def _stage_trig(s, trig0, k, h):
     sf, cf = _turned(trig0[0], trig0[1], s[6], h * k[6])
     st, ct = _turned(trig0[2], trig0[3], s[7], h * k[7])
     sp, cp = _turned(trig0[4], trig0[5], s[8], h * k[8])
+    return sf, cf, st, ct, sp, cp
+
+
+@njit(cache=True, inline="always")
+def _small_stage_trig(s, trig0, k, h):
+    """``_stage_trig`` for stages whose angles all moved by at most SMALL_TURN (no libm call:
+    the lanes' loop vectorises); ``_rk4`` reports when that did not hold."""
+    sf, cf = _rotated(trig0[0], trig0[1], h * k[6])
+    st, ct = _rotated(trig0[2], trig0[3], h * k[7])
+    sp, cp = _rotated(trig0[4], trig0[5], h * k[8])
     return sf, cf, st, ct, sp, cp
 
 
@@ -216,59 +235,168 @@ def _params(p):
     )  # fmt: skip
 
 
-@njit(cache=True, error_model="numpy")
-def _rk4_vehicle(i, state, rotor, wrench, dist, params, dt):
-    """Advance vehicle ``i`` by ``dt``: reads and writes row ``i`` of the arrays only."""
-    p = _params(params)
-    fc = allocate(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], p)
-    if p[P_TAU] <= 0.0:
-        rotor[i, 0], rotor[i, 1], rotor[i, 2], rotor[i, 3] = fc
-    s0 = (
-        state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5],
-        state[i, 6], state[i, 7], state[i, 8], state[i, 9], state[i, 10], state[i, 11],
-    )  # fmt: skip
-    f0 = (rotor[i, 0], rotor[i, 1], rotor[i, 2], rotor[i, 3])
-    d0, d1, d2 = _disturbance(dist, 0), _disturbance(dist, 1), _disturbance(dist, 2)
-    trig0 = _angle_trig(s0)
+@njit(cache=True, inline="always")
+def _rk4(s0, f0, fc, trig0, d0, d1, d2, p, dt, stage_trig):
+    """Classical RK4 from the state ``s0`` (12) and rotor thrusts ``f0`` (4) under the
+    commanded thrusts ``fc``; ``trig0 = _angle_trig(s0)``, ``d0, d1, d2`` the disturbance at
+    t, t + dt/2, t + dt, ``stage_trig`` the later stages' trig (``_stage_trig`` or
+    ``_small_stage_trig``). Returns the new state, thrusts and the largest angle step of a
+    stage (rad)."""
     k1 = _derivative(s0, trig0, _rotor_wrench(f0, p), f0, fc, d0, p)
     s, f = _stage(s0, f0, k1, 0.5 * dt)
     w = _rotor_wrench(f, p)
-    k2 = _derivative(s, _stage_trig(s, trig0, k1, 0.5 * dt), w, f, fc, d1, p)
+    k2 = _derivative(s, stage_trig(s, trig0, k1, 0.5 * dt), w, f, fc, d1, p)
     # Without motor lag the thrusts' derivatives are 0.0: the three later stages have the
     # same f = f0 + h * 0.0 (bit for bit, h = dt/2 or dt), so the same rotor wrench.
     lag = p[P_TAU] > 0.0
     s, f = _stage(s0, f0, k2, 0.5 * dt)
     if lag:
         w = _rotor_wrench(f, p)
-    k3 = _derivative(s, _stage_trig(s, trig0, k2, 0.5 * dt), w, f, fc, d1, p)
+    k3 = _derivative(s, stage_trig(s, trig0, k2, 0.5 * dt), w, f, fc, d1, p)
     s, f = _stage(s0, f0, k3, dt)
     if lag:
         w = _rotor_wrench(f, p)
-    k4 = _derivative(s, _stage_trig(s, trig0, k3, dt), w, f, fc, d2, p)
-    for j in range(16):
-        incr = dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-        if j < 12:
-            state[i, j] += incr
+    k4 = _derivative(s, stage_trig(s, trig0, k3, dt), w, f, fc, d2, p)
+    h = 0.5 * dt
+    turn = max(
+        abs(h * k1[6]), abs(h * k1[7]), abs(h * k1[8]), abs(h * k2[6]), abs(h * k2[7]),
+        abs(h * k2[8]), abs(dt * k3[6]), abs(dt * k3[7]), abs(dt * k3[8]),
+    )  # fmt: skip
+    c = dt / 6.0
+    return (
+        (
+            s0[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            s0[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            s0[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            s0[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            s0[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+            s0[5] + c * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+            s0[6] + c * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+            s0[7] + c * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
+            s0[8] + c * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
+            s0[9] + c * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
+            s0[10] + c * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
+            s0[11] + c * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
+        ),
+        (
+            f0[0] + c * (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12]),
+            f0[1] + c * (k1[13] + 2.0 * k2[13] + 2.0 * k3[13] + k4[13]),
+            f0[2] + c * (k1[14] + 2.0 * k2[14] + 2.0 * k3[14] + k4[14]),
+            f0[3] + c * (k1[15] + 2.0 * k2[15] + 2.0 * k3[15] + k4[15]),
+        ),
+        turn,
+    )
+
+
+@njit(cache=True, inline="always")
+def _commanded(wrench, i, rotor, p):
+    """The commanded rotor thrusts of vehicle ``i`` and its thrusts at the step's start
+    (the commanded ones at once without motor lag)."""
+    fc = allocate(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], p)
+    if p[P_TAU] <= 0.0:
+        return fc, fc
+    return fc, (rotor[i, 0], rotor[i, 1], rotor[i, 2], rotor[i, 3])
+
+
+@njit(cache=True, inline="always")
+def _rk4_vehicle(i, state, rotor, wrench, d0, d1, d2, p, dt):
+    """Advance vehicle ``i`` by ``dt`` (any rates): reads and writes row ``i`` only."""
+    fc, f0 = _commanded(wrench, i, rotor, p)
+    s0 = (
+        state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5],
+        state[i, 6], state[i, 7], state[i, 8], state[i, 9], state[i, 10], state[i, 11],
+    )  # fmt: skip
+    s1, f1, _ = _rk4(s0, f0, fc, _angle_trig(s0), d0, d1, d2, p, dt, _stage_trig)
+    for j in range(12):
+        state[i, j] = s1[j]
+    for j in range(4):
+        rotor[i, j] = f1[j]
+
+
+#: Vehicles integrated together by ``_rk4_block``: their values are laid out lane by lane in
+#: a scratch vector (row ``r`` of lane ``i`` at ``r * LANES + i``), so that the compiler
+#: vectorises the RK4 across vehicles (4 or 8 per instruction).
+LANES = 64
+(_ROW_STATE, _ROW_ROTOR, _ROW_COMMAND, _ROW_TRIG, _ROW_TURN) = (0, 12, 16, 20, 26)
+_ROWS = 27
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_lanes(work, m, d0, d1, d2, p, dt):
+    """RK4 for the ``m`` lanes of ``work`` in place, for stages that turn by at most
+    SMALL_TURN; each lane's largest turn goes to row ``_ROW_TURN`` (a larger one is redone
+    by ``_rk4_vehicle``). No call in the loop: it vectorises."""
+    for i in range(m):
+        s0 = (
+            work[i], work[LANES + i], work[2 * LANES + i], work[3 * LANES + i],
+            work[4 * LANES + i], work[5 * LANES + i], work[6 * LANES + i],
+            work[7 * LANES + i], work[8 * LANES + i], work[9 * LANES + i],
+            work[10 * LANES + i], work[11 * LANES + i],
+        )  # fmt: skip
+        r, c, t = _ROW_ROTOR * LANES + i, _ROW_COMMAND * LANES + i, _ROW_TRIG * LANES + i
+        f0 = (work[r], work[r + LANES], work[r + 2 * LANES], work[r + 3 * LANES])
+        fc = (work[c], work[c + LANES], work[c + 2 * LANES], work[c + 3 * LANES])
+        trig0 = (
+            work[t], work[t + LANES], work[t + 2 * LANES], work[t + 3 * LANES],
+            work[t + 4 * LANES], work[t + 5 * LANES],
+        )  # fmt: skip
+        s1, f1, turn = _rk4(s0, f0, fc, trig0, d0, d1, d2, p, dt, _small_stage_trig)
+        # Written out: a loop over a tuple index is a switch, which does not vectorise.
+        work[i], work[LANES + i], work[2 * LANES + i] = s1[0], s1[1], s1[2]
+        work[3 * LANES + i], work[4 * LANES + i], work[5 * LANES + i] = s1[3], s1[4], s1[5]
+        work[6 * LANES + i], work[7 * LANES + i], work[8 * LANES + i] = s1[6], s1[7], s1[8]
+        work[9 * LANES + i], work[10 * LANES + i], work[11 * LANES + i] = s1[9], s1[10], s1[11]
+        work[r], work[r + LANES], work[r + 2 * LANES], work[r + 3 * LANES] = f1
+        work[_ROW_TURN * LANES + i] = turn
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_block(lo, state, rotor, wrench, d0, d1, d2, p, dt):
+    """Advance vehicles ``lo .. lo + LANES - 1`` (those that exist) by ``dt``."""
+    m = min(LANES, state.shape[0] - lo)
+    work = np.empty(_ROWS * LANES)
+    for i in range(m):
+        fc, f0 = _commanded(wrench, lo + i, rotor, p)
+        for j in range(12):
+            work[j * LANES + i] = state[lo + i, j]
+        for j in range(4):
+            work[(_ROW_ROTOR + j) * LANES + i] = f0[j]
+            work[(_ROW_COMMAND + j) * LANES + i] = fc[j]
+        for j in range(3):
+            angle = state[lo + i, 6 + j]
+            work[(_ROW_TRIG + 2 * j) * LANES + i] = np.sin(angle)
+            work[(_ROW_TRIG + 2 * j + 1) * LANES + i] = np.cos(angle)
+    _rk4_lanes(work, m, d0, d1, d2, p, dt)
+    for i in range(m):
+        if work[_ROW_TURN * LANES + i] > SMALL_TURN:
+            _rk4_vehicle(lo + i, state, rotor, wrench, d0, d1, d2, p, dt)
         else:
-            rotor[i, j - 12] += incr
+            for j in range(12):
+                state[lo + i, j] = work[j * LANES + i]
+            for j in range(4):
+                rotor[lo + i, j] = work[(_ROW_ROTOR + j) * LANES + i]
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def rk4_batch(state, rotor, wrench, dist, p, dt):
+def rk4_batch(state, rotor, wrench, dist, params, dt):
     """Advance every vehicle by ``dt`` (s) with classical RK4, in place.
 
     ``state`` (N, 12), ``rotor`` (N, 4) actual rotor thrusts, ``wrench``
     (N, 4) commanded, ``dist`` (3, 6) the disturbance at t, t + dt/2, t + dt.
-    One vehicle and N vehicles run the same ``_rk4_vehicle``; from
-    ``PARALLEL_MIN_BATCH`` vehicles on, the vehicles are shared out among the threads.
+    Vehicles go through ``_rk4_block`` in groups of LANES; one vehicle and N vehicles
+    are computed alike, bit for bit. From ``PARALLEL_MIN_BATCH`` vehicles on, the groups
+    are shared out among the threads.
     """
+    p = _params(params)
+    d0, d1, d2 = _disturbance(dist, 0), _disturbance(dist, 1), _disturbance(dist, 2)
     n = state.shape[0]
+    blocks = (n + LANES - 1) // LANES
     if n < PARALLEL_MIN_BATCH:
-        for i in range(n):
-            _rk4_vehicle(i, state, rotor, wrench, dist, p, dt)
+        for b in range(blocks):
+            _rk4_block(b * LANES, state, rotor, wrench, d0, d1, d2, p, dt)
     else:
-        for i in prange(n):
-            _rk4_vehicle(i, state, rotor, wrench, dist, p, dt)
+        for b in prange(blocks):
+            _rk4_block(b * LANES, state, rotor, wrench, d0, d1, d2, p, dt)
 
 
 class QuadrotorPlant:

@@ -23,10 +23,12 @@ from sitl_mock.config import (
 )
 from sitl_mock.disturbances import SinusoidalDisturbance
 from sitl_mock.plant import (
+    LANES,
     PARALLEL_MIN_BATCH,
     SMALL_TURN,
     QuadrotorPlant,
     _angle_trig,
+    _rk4_vehicle,
     _stage_trig,
     _turned,
 )
@@ -212,6 +214,34 @@ def test_batch_equals_single_plants(lag, n):
         for k in range(steps):
             np.testing.assert_array_equal(single.step(wrenches[k, i], k * DT, DT), hist[k, i])
             np.testing.assert_array_equal(single.rotor_thrust, rotors[k, i])
+
+
+@pytest.mark.parametrize("lag", [0.0, 0.02], ids=["no-lag", "lag"])
+def test_lanes_equal_the_per_vehicle_rk4_and_fast_spins_take_it(lag):
+    """A batch of LANES + 6 vehicles (a full group and a partial one), every other one
+    spinning at 60 rad/s in yaw (0.03 rad per half step, past SMALL_TURN): each vehicle equals
+    ``_rk4_vehicle`` (the per-vehicle RK4, with sin/cos wherever a stage turns far) bit for
+    bit, so the vectorised lanes change nothing and the fast ones were redone."""
+    n, steps = LANES + 6, 50
+    veh = dataclasses.replace(VEH, motor_time_constant=lag)
+    _, dist = load_world(PAPER)
+    rng = np.random.default_rng(9)
+    starts = rng.normal(scale=0.3, size=(n, 12))
+    starts[::2, 9:12] = (0.0, 0.0, 60.0)
+    plant = QuadrotorPlant(veh, dist, batch=n)
+    plant.reset(starts)
+    ref_state, ref_rotor = plant.state.copy(), plant.rotor_thrust.copy()
+    p = tuple(plant.params)
+    for k in range(steps):
+        wrench = HOVER + rng.normal(scale=[1.0, 0.05, 0.05, 0.01], size=(n, 4))
+        plant.step(wrench, k * DT, DT)
+        d = SinusoidalDisturbance(dist)
+        d0, d1, d2 = (tuple(d(t)) for t in (k * DT, (k + 0.5) * DT, (k + 1) * DT))
+        for i in range(n):
+            _rk4_vehicle(i, ref_state, ref_rotor, wrench, d0, d1, d2, p, DT)
+    assert np.abs(plant.state[::2, 11]).min() * DT / 2 > SMALL_TURN  # still spinning fast
+    np.testing.assert_array_equal(plant.state, ref_state)
+    np.testing.assert_array_equal(plant.rotor_thrust, ref_rotor)
 
 
 def test_kinetic_energy_conserved_in_hover_thrust_coast():
