@@ -19,11 +19,17 @@ from .trajectories import helix
 DT = 0.001
 BATCHES = (1, 100, 1000, 10000)
 CHUNK = 50
+#: The batch whose steps are timed kernel by kernel: one thread (below PARALLEL_MIN_BATCH),
+#: large enough that the Python around each call is a small part.
+SPLIT_BATCH = 100
 
 
-def _steps_per_second(cfg: Config, batch: int | None, seconds: float) -> float:
+def _steps_per_second(
+    cfg: Config, batch: int | None, seconds: float, split: list | None = None
+) -> float:
     """Closed-loop steps (controller + plant, 1 ms) per second of wall time, tracking the
-    Table 4 helix (from its start, Eqs. 65-66 disturbances on; every vehicle alike)."""
+    Table 4 helix (from its start, Eqs. 65-66 disturbances on; every vehicle alike).
+    With ``split``, each step's (controller, plant) seconds are appended to it."""
     n = 1 if batch is None else batch
     yaw = cfg.experiments.tracking.yaw
     ctrl = CascadeController(CONTROLLERS["Proposed"](cfg), batch)
@@ -40,7 +46,14 @@ def _steps_per_second(cfg: Config, batch: int | None, seconds: float) -> float:
         refs, _ = helix(steps * DT + chunk, yaw)
         rows = refs if batch is None else np.broadcast_to(refs[:, None, :], (CHUNK, n, 4))
         for k in range(CHUNK):
-            plant.step(ctrl.step(rows[k], plant.state, DT), steps * DT, DT)
+            if split is None:
+                plant.step(ctrl.step(rows[k], plant.state, DT), steps * DT, DT)
+            else:
+                t_start = time.perf_counter()
+                wrench = ctrl.step(rows[k], plant.state, DT)
+                t_mid = time.perf_counter()
+                plant.step(wrench, steps * DT, DT)
+                split.append((t_mid - t_start, time.perf_counter() - t_mid))
             steps += 1
         elapsed = time.perf_counter() - t0
         if elapsed >= seconds:
@@ -50,10 +63,18 @@ def _steps_per_second(cfg: Config, batch: int | None, seconds: float) -> float:
 def run_bench(cfg: Config, seconds: float = 1.0) -> dict:
     single = _steps_per_second(cfg, None, seconds)
     batch = {n: _steps_per_second(cfg, n, seconds) * n for n in BATCHES}
+    split: list[tuple[float, float]] = []
+    _steps_per_second(cfg, SPLIT_BATCH, seconds, split)
+    controller, plant = np.median(np.array(split), axis=0) / SPLIT_BATCH * 1e9
     return {
         "single_us_per_step": 1e6 / single,
         "realtime_factor": single * DT,
         "batch_vehicle_steps_per_s": batch,
+        "split_ns_per_vehicle_step": {
+            "batch": SPLIT_BATCH,
+            "controller": float(controller),
+            "plant": float(plant),
+        },
         "machine": {
             "python": platform.python_version(),
             "processor": platform.processor() or platform.machine(),
@@ -70,4 +91,9 @@ def format_bench(result: dict) -> str:
     ]
     for n, v in result["batch_vehicle_steps_per_s"].items():
         lines.append(f"  N = {n:>6}: {v:14,.0f} vehicle-steps/s")
+    split = result["split_ns_per_vehicle_step"]
+    lines.append(
+        f"per vehicle-step at N = {split['batch']} (one thread, medians): controller "
+        f"{split['controller']:.0f} ns, plant {split['plant']:.0f} ns"
+    )
     return "\n".join(lines)

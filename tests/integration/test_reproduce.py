@@ -84,6 +84,8 @@ def test_bench_json_has_the_documented_figures() -> None:
     assert result["single_us_per_step"] > 0.0 and result["realtime_factor"] > 0.0
     assert set(result["batch_vehicle_steps_per_s"]) == {"1", "100", "1000", "10000"}
     assert all(v > 0.0 for v in result["batch_vehicle_steps_per_s"].values())
+    split = result["split_ns_per_vehicle_step"]
+    assert split["batch"] == 100 and split["controller"] > 0.0 and split["plant"] > 0.0
 
 
 def test_bad_config_is_a_clear_error_not_a_traceback(tmp_path: Path) -> None:
