@@ -242,22 +242,22 @@ def _rk4(s0, f0, fc, trig0, d0, d1, d2, p, dt, stage_trig):
     t, t + dt/2, t + dt, ``stage_trig`` the later stages' trig (``_stage_trig`` or
     ``_small_stage_trig``). Returns the new state, thrusts and the largest angle step of a
     stage (rad)."""
+    h = 0.5 * dt
     k1 = _derivative(s0, trig0, _rotor_wrench(f0, p), f0, fc, d0, p)
-    s, f = _stage(s0, f0, k1, 0.5 * dt)
+    s, f = _stage(s0, f0, k1, h)
     w = _rotor_wrench(f, p)
-    k2 = _derivative(s, stage_trig(s, trig0, k1, 0.5 * dt), w, f, fc, d1, p)
+    k2 = _derivative(s, stage_trig(s, trig0, k1, h), w, f, fc, d1, p)
     # Without motor lag the thrusts' derivatives are 0.0: the three later stages have the
     # same f = f0 + h * 0.0 (bit for bit, h = dt/2 or dt), so the same rotor wrench.
     lag = p[P_TAU] > 0.0
-    s, f = _stage(s0, f0, k2, 0.5 * dt)
+    s, f = _stage(s0, f0, k2, h)
     if lag:
         w = _rotor_wrench(f, p)
-    k3 = _derivative(s, stage_trig(s, trig0, k2, 0.5 * dt), w, f, fc, d1, p)
+    k3 = _derivative(s, stage_trig(s, trig0, k2, h), w, f, fc, d1, p)
     s, f = _stage(s0, f0, k3, dt)
     if lag:
         w = _rotor_wrench(f, p)
     k4 = _derivative(s, stage_trig(s, trig0, k3, dt), w, f, fc, d2, p)
-    h = 0.5 * dt
     turn = max(
         abs(h * k1[6]), abs(h * k1[7]), abs(h * k1[8]), abs(h * k2[6]), abs(h * k2[7]),
         abs(h * k2[8]), abs(dt * k3[6]), abs(dt * k3[7]), abs(dt * k3[8]),
@@ -299,13 +299,19 @@ def _commanded(wrench, i, rotor, p):
 
 
 @njit(cache=True, inline="always")
-def _rk4_vehicle(i, state, rotor, wrench, d0, d1, d2, p, dt):
-    """Advance vehicle ``i`` by ``dt`` (any rates): reads and writes row ``i`` only."""
-    fc, f0 = _commanded(wrench, i, rotor, p)
-    s0 = (
+def _row_state(state, i):
+    """Row ``i`` of ``state`` as a tuple of its 12 values."""
+    return (
         state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4], state[i, 5],
         state[i, 6], state[i, 7], state[i, 8], state[i, 9], state[i, 10], state[i, 11],
     )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _rk4_vehicle(i, state, rotor, wrench, d0, d1, d2, p, dt):
+    """Advance vehicle ``i`` by ``dt`` (any rates): reads and writes row ``i`` only."""
+    fc, f0 = _commanded(wrench, i, rotor, p)
+    s0 = _row_state(state, i)
     s1, f1, _ = _rk4(s0, f0, fc, _angle_trig(s0), d0, d1, d2, p, dt, _stage_trig)
     for j in range(12):
         state[i, j] = s1[j]
@@ -317,7 +323,8 @@ def _rk4_vehicle(i, state, rotor, wrench, d0, d1, d2, p, dt):
 #: a scratch vector (row ``r`` of lane ``i`` at ``r * LANES + i``), so that the compiler
 #: vectorises the RK4 across vehicles (4 or 8 per instruction).
 LANES = 64
-(_ROW_STATE, _ROW_ROTOR, _ROW_COMMAND, _ROW_TRIG, _ROW_TURN) = (0, 12, 16, 20, 26)
+#: Rows 0-11 hold the state, then (first row of each):
+_ROW_ROTOR, _ROW_COMMAND, _ROW_TRIG, _ROW_TURN = 12, 16, 20, 26
 _ROWS = 27
 
 
@@ -357,15 +364,15 @@ def _rk4_block(lo, state, rotor, wrench, d0, d1, d2, p, dt):
     work = np.empty(_ROWS * LANES)
     for i in range(m):
         fc, f0 = _commanded(wrench, lo + i, rotor, p)
+        s0 = _row_state(state, lo + i)
+        trig0 = _angle_trig(s0)
         for j in range(12):
-            work[j * LANES + i] = state[lo + i, j]
+            work[j * LANES + i] = s0[j]
         for j in range(4):
             work[(_ROW_ROTOR + j) * LANES + i] = f0[j]
             work[(_ROW_COMMAND + j) * LANES + i] = fc[j]
-        for j in range(3):
-            angle = state[lo + i, 6 + j]
-            work[(_ROW_TRIG + 2 * j) * LANES + i] = np.sin(angle)
-            work[(_ROW_TRIG + 2 * j + 1) * LANES + i] = np.cos(angle)
+        for j in range(6):
+            work[(_ROW_TRIG + j) * LANES + i] = trig0[j]
     _rk4_lanes(work, m, d0, d1, d2, p, dt)
     for i in range(m):
         if work[_ROW_TURN * LANES + i] > SMALL_TURN:
