@@ -31,7 +31,7 @@ import pytest
 
 from adrc_companion.config import load_config, override
 from adrc_companion.experiments.spectrum import CYCLE_MIN_HZ, attitude_oscillation
-from adrc_companion.experiments.tracking import simulate_tracking
+from adrc_companion.experiments.tracking import TrackingRun, simulate_tracking
 from adrc_companion.trajectories import Hover
 
 pytestmark = pytest.mark.slow
@@ -43,9 +43,12 @@ HOVER = Hover((0.5, 0.0, 0.8), math.pi / 3)
 CYCLE_BAND_HZ = 1.0
 
 
-def oscillation(control_period=None, trajectory=None, min_hz=CYCLE_MIN_HZ, **changes) -> float:
+def flown(control_period=None, trajectory=None, **changes) -> TrackingRun:
     cfg = override(load_config(), {ZONE if k == "zone" else LAYER: v for k, v in changes.items()})
-    run = simulate_tracking(cfg, "Proposed", control_period=control_period, trajectory=trajectory)
+    return simulate_tracking(cfg, "Proposed", control_period=control_period, trajectory=trajectory)
+
+
+def oscillation(run: TrackingRun, min_hz: float = CYCLE_MIN_HZ) -> float:
     return attitude_oscillation(run, min_hz)["amplitude_rad"]
 
 
@@ -58,9 +61,10 @@ def test_the_chosen_config_has_no_limit_cycle(control_period, trajectory, bound)
     cfg = load_config()
     assert cfg.observers.vgfeso.linear_zone > 0.0
     assert cfg.controllers.proposed.position.boundary_layer > 0.0
-    assert oscillation(control_period, trajectory) < bound
+    run = flown(control_period, trajectory)
+    assert oscillation(run) < bound
     if trajectory is None:
-        assert oscillation(control_period, min_hz=CYCLE_BAND_HZ) < 0.004
+        assert oscillation(run, CYCLE_BAND_HZ) < 0.004
 
 
 @pytest.mark.parametrize(
@@ -74,4 +78,4 @@ def test_the_chosen_config_has_no_limit_cycle(control_period, trajectory, bound)
     ids=["no_linear_zone", "no_boundary_layer", "neither", "neither_hover"],
 )
 def test_without_either_remedy_the_cycle_returns(removed, trajectory):
-    assert oscillation(trajectory=trajectory, min_hz=CYCLE_BAND_HZ, **removed) > 0.01
+    assert oscillation(flown(trajectory=trajectory, **removed), CYCLE_BAND_HZ) > 0.01

@@ -232,10 +232,10 @@ def test_lanes_equal_the_per_vehicle_rk4_and_fast_spins_take_it(lag):
     plant.reset(starts)
     ref_state, ref_rotor = plant.state.copy(), plant.rotor_thrust.copy()
     p = tuple(plant.params)
+    d = SinusoidalDisturbance(dist)
     for k in range(steps):
         wrench = HOVER + rng.normal(scale=[1.0, 0.05, 0.05, 0.01], size=(n, 4))
         plant.step(wrench, k * DT, DT)
-        d = SinusoidalDisturbance(dist)
         d0, d1, d2 = (tuple(d(t)) for t in (k * DT, (k + 0.5) * DT, (k + 1) * DT))
         for i in range(n):
             _rk4_vehicle(i, ref_state, ref_rotor, wrench, d0, d1, d2, p, DT)
