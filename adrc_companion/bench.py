@@ -19,8 +19,8 @@ from .trajectories import helix
 DT = 0.001
 BATCHES = (1, 100, 1000, 10000)
 CHUNK = 50
-#: The batch whose steps are timed kernel by kernel: one thread (below PARALLEL_MIN_BATCH),
-#: large enough that the Python around each call is a small part.
+#: The batch (one of BATCHES) whose steps are also timed kernel by kernel: one thread (below
+#: PARALLEL_MIN_BATCH), large enough that the Python around each call is a small part.
 SPLIT_BATCH = 100
 
 
@@ -62,9 +62,13 @@ def _steps_per_second(
 
 def run_bench(cfg: Config, seconds: float = 1.0) -> dict:
     single = _steps_per_second(cfg, None, seconds)
-    batch = {n: _steps_per_second(cfg, n, seconds) * n for n in BATCHES}
+    # The split is timed during the SPLIT_BATCH run itself (its two extra clock reads cost
+    # well under 1 % of that batch's step).
     split: list[tuple[float, float]] = []
-    _steps_per_second(cfg, SPLIT_BATCH, seconds, split)
+    batch = {
+        n: _steps_per_second(cfg, n, seconds, split if n == SPLIT_BATCH else None) * n
+        for n in BATCHES
+    }
     controller, plant = np.median(np.array(split), axis=0) / SPLIT_BATCH * 1e9
     return {
         "single_us_per_step": 1e6 / single,
