@@ -60,20 +60,28 @@ def _steps_per_second(
             return (steps - 1) / elapsed
 
 
-def run_bench(cfg: Config, seconds: float = 1.0) -> dict:
-    single = _steps_per_second(cfg, None, seconds)
-    # The split is timed during the SPLIT_BATCH run itself (its two extra clock reads cost
-    # well under 1 % of that batch's step).
+def run_bench(cfg: Config, seconds: float = 1.0, repeat: int = 3) -> dict:
+    """Every figure measured ``repeat`` times, the repeats interleaved (one pass over all
+    figures, then the next). The headline figures are the best run of each, as ``timeit``
+    reports: other processes only ever slow a run down. All runs are in ``runs``."""
+    singles: list[float] = []
+    batches: dict[int, list[float]] = {n: [] for n in BATCHES}
+    # The split is timed during the SPLIT_BATCH runs themselves (its two extra clock reads
+    # cost well under 1 % of that batch's step).
     split: list[tuple[float, float]] = []
-    batch = {
-        n: _steps_per_second(cfg, n, seconds, split if n == SPLIT_BATCH else None) * n
-        for n in BATCHES
-    }
+    for _ in range(repeat):
+        singles.append(1e6 / _steps_per_second(cfg, None, seconds))
+        for n in BATCHES:
+            rate = _steps_per_second(cfg, n, seconds, split if n == SPLIT_BATCH else None)
+            batches[n].append(rate * n)
     controller, plant = np.median(np.array(split), axis=0) / SPLIT_BATCH * 1e9
+    best = min(singles)
     return {
-        "single_us_per_step": 1e6 / single,
-        "realtime_factor": single * DT,
-        "batch_vehicle_steps_per_s": batch,
+        "single_us_per_step": best,
+        "realtime_factor": 1e3 / best,
+        "batch_vehicle_steps_per_s": {n: max(runs) for n, runs in batches.items()},
+        "repeat": repeat,
+        "runs": {"single_us_per_step": singles, "batch_vehicle_steps_per_s": batches},
         "split_ns_per_vehicle_step": {
             "batch": SPLIT_BATCH,
             "controller": float(controller),
@@ -88,13 +96,21 @@ def run_bench(cfg: Config, seconds: float = 1.0) -> dict:
 
 
 def format_bench(result: dict) -> str:
+    runs = result["runs"]
+    single = runs["single_us_per_step"]
     lines = [
+        f"best of {result['repeat']} runs (median, range):",
         f"single vehicle: {result['single_us_per_step']:.1f} us per 1 ms step "
-        f"({result['realtime_factor']:.0f}x real time)",
+        f"({result['realtime_factor']:.0f}x real time; median {np.median(single):.1f}, "
+        f"{min(single):.1f}-{max(single):.1f} us)",
         "batch:",
     ]
     for n, v in result["batch_vehicle_steps_per_s"].items():
-        lines.append(f"  N = {n:>6}: {v:14,.0f} vehicle-steps/s")
+        r = runs["batch_vehicle_steps_per_s"][n]
+        lines.append(
+            f"  N = {n:>6}: {v:14,.0f} vehicle-steps/s "
+            f"(median {np.median(r) / 1e6:.2f} M, {min(r) / 1e6:.2f}-{max(r) / 1e6:.2f} M)"
+        )
     split = result["split_ns_per_vehicle_step"]
     lines.append(
         f"per vehicle-step at N = {split['batch']} (one thread, medians): controller "

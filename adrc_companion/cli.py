@@ -19,6 +19,13 @@ EPILOG = """examples:
 """
 
 
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="adrc-companion",
@@ -53,12 +60,19 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser(
         "bench",
         help="time the Proposed pipeline + plant, single and batched",
-        epilog="example:\n  adrc-companion bench --json",
+        epilog="examples:\n  adrc-companion bench\n"
+        "  adrc-companion bench --json --repeat 5 > bench.json",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_config_arguments(b)
     b.add_argument("--json", action="store_true", help="write one JSON object to stdout")
     b.add_argument("--seconds", type=float, default=1.0, help="time per measurement (s)")
+    b.add_argument(
+        "--repeat",
+        type=_positive_int,
+        default=3,
+        help="runs of each measurement; the best is reported, all are in the JSON (default 3)",
+    )
     from .runtime.commands import add_parsers
 
     add_parsers(sub)
@@ -92,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from .bench import format_bench, run_bench
 
-    result = run_bench(cfg, args.seconds)
+    result = run_bench(cfg, args.seconds, args.repeat)
     print(json.dumps(result, indent=2) if args.json else format_bench(result))
     return 0
 

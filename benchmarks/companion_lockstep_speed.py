@@ -27,6 +27,7 @@ from pathlib import Path
 os.environ.setdefault("MAVLINK20", "1")
 
 import numpy as np
+from machine import steal_s
 from pymavlink import mavutil
 
 from adrc_companion.config import load_config
@@ -56,15 +57,6 @@ def trivial(period: float, exchanges: int, busy: list[str]) -> float:
     finally:
         conn.close()
         mock.stop()
-
-
-def steal_s() -> float:
-    """CPU time (s, all CPUs) the hypervisor has taken from this machine (/proc/stat)."""
-    try:
-        with open("/proc/stat") as f:
-            return int(f.readline().split()[8]) / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return float("nan")
 
 
 def flight(cfg, rate: float, seconds: float, busy: list[str]) -> dict:

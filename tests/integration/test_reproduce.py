@@ -77,15 +77,51 @@ def test_help_shows_examples() -> None:
 
 def test_bench_json_has_the_documented_figures() -> None:
     """``bench --json`` (short measurements): one JSON object on stdout with the single-vehicle
-    and batch figures the docs quote; no figure is asserted (a benchmark, not a test)."""
-    proc = run_cli("bench", "--json", "--seconds", "0.05", timeout=300)
+    and batch figures the docs quote, each the best of its ``--repeat`` runs, and every run;
+    no figure is asserted (a benchmark, not a test)."""
+    proc = run_cli("bench", "--json", "--seconds", "0.05", "--repeat", "2", timeout=300)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
-    assert result["single_us_per_step"] > 0.0 and result["realtime_factor"] > 0.0
+    assert result["repeat"] == 2
+    runs = result["runs"]
+    assert len(runs["single_us_per_step"]) == 2
+    assert result["single_us_per_step"] == min(runs["single_us_per_step"]) > 0.0
+    assert result["realtime_factor"] == pytest.approx(1e3 / result["single_us_per_step"])
     assert set(result["batch_vehicle_steps_per_s"]) == {"1", "100", "1000", "10000"}
-    assert all(v > 0.0 for v in result["batch_vehicle_steps_per_s"].values())
+    for n, best in result["batch_vehicle_steps_per_s"].items():
+        assert len(runs["batch_vehicle_steps_per_s"][n]) == 2
+        assert best == max(runs["batch_vehicle_steps_per_s"][n]) > 0.0
     split = result["split_ns_per_vehicle_step"]
     assert split["batch"] == 100 and split["controller"] > 0.0 and split["plant"] > 0.0
+
+
+def test_bench_rejects_a_repeat_below_one() -> None:
+    proc = run_cli("bench", "--repeat", "0", timeout=60)
+    assert proc.returncode == 2
+    assert "--repeat: must be at least 1" in proc.stderr
+
+
+def test_batch_speed_over_time_reports_its_runs_and_their_summary() -> None:
+    """``benchmarks/batch_speed_over_time.py --json`` with no time to repeat: one run, and a
+    summary that counts it against the target (no speed asserted)."""
+    script = Path(__file__).parents[2] / "benchmarks" / "batch_speed_over_time.py"
+    args = ["--minutes", "0", "--batch", "100", "--seconds", "0.05", "--target", "1", "--json"]
+    proc = subprocess.run(
+        [sys.executable, str(script), *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    (run,) = result["runs"]
+    assert run["vehicle_steps_per_s"] > 0.0 and 0.0 <= run["steal_share"] <= 1.0
+    summary = result["summary"]
+    assert summary["runs"] == 1 and summary["batch"] == 100
+    assert summary["median"] == summary["min"] == summary["max"] == run["vehicle_steps_per_s"]
+    assert summary["at_or_above_target"] == 1
+    assert "M vehicle-steps/s" in proc.stderr  # the progress line
 
 
 def test_bad_config_is_a_clear_error_not_a_traceback(tmp_path: Path) -> None:
