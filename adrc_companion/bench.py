@@ -24,7 +24,7 @@ CHUNK = 50
 SPLIT_BATCH = 100
 
 
-def _steps_per_second(
+def steps_per_second(
     cfg: Config, batch: int | None, seconds: float, split: list | None = None
 ) -> float:
     """Closed-loop steps (controller + plant, 1 ms) per second of wall time, tracking the
@@ -70,15 +70,15 @@ def run_bench(cfg: Config, seconds: float = 1.0, repeat: int = 3) -> dict:
     # cost well under 1 % of that batch's step).
     split: list[tuple[float, float]] = []
     for _ in range(repeat):
-        singles.append(1e6 / _steps_per_second(cfg, None, seconds))
+        singles.append(1e6 / steps_per_second(cfg, None, seconds))
         for n in BATCHES:
-            rate = _steps_per_second(cfg, n, seconds, split if n == SPLIT_BATCH else None)
+            rate = steps_per_second(cfg, n, seconds, split if n == SPLIT_BATCH else None)
             batches[n].append(rate * n)
     controller, plant = np.median(np.array(split), axis=0) / SPLIT_BATCH * 1e9
     best = min(singles)
     return {
         "single_us_per_step": best,
-        "realtime_factor": 1e3 / best,
+        "realtime_factor": DT * 1e6 / best,
         "batch_vehicle_steps_per_s": {n: max(runs) for n, runs in batches.items()},
         "repeat": repeat,
         "runs": {"single_us_per_step": singles, "batch_vehicle_steps_per_s": batches},

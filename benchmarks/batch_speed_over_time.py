@@ -23,13 +23,14 @@ import time
 
 from machine import steal_s
 
-from adrc_companion.bench import _steps_per_second
-from adrc_companion.config import load_config
+from adrc_companion.bench import steps_per_second
+from adrc_companion.config import Config, load_config
 
 
-def one_run(cfg, batch: int, seconds: float) -> dict:
+def one_run(cfg: Config, batch: int, seconds: float) -> dict:
+    """One batch measurement, with the load average and the steal share during it."""
     t0, s0 = time.monotonic(), steal_s()
-    rate = _steps_per_second(cfg, batch, seconds) * batch
+    rate = steps_per_second(cfg, batch, seconds) * batch
     wall = time.monotonic() - t0
     return {
         "utc": time.strftime("%H:%M:%S", time.gmtime()),
@@ -53,7 +54,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="write the runs and summary as JSON")
     args = ap.parse_args()
     cfg = load_config()
-    _steps_per_second(cfg, args.batch, 0.1)  # compile (or load the cache) before timing
+    steps_per_second(cfg, args.batch, 0.1)  # compile (or load the cache) before timing
     runs, end = [], time.monotonic() + 60.0 * args.minutes
     while not runs or time.monotonic() < end:
         start = time.monotonic()
