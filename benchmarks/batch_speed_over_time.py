@@ -54,7 +54,6 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="write the runs and summary as JSON")
     args = ap.parse_args()
     cfg = load_config()
-    steps_per_second(cfg, args.batch, 0.1)  # compile (or load the cache) before timing
     runs, end = [], time.monotonic() + 60.0 * args.minutes
     while not runs or time.monotonic() < end:
         start = time.monotonic()
