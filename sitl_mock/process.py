@@ -17,7 +17,11 @@ import time
 from pathlib import Path
 from typing import IO
 
-READY_TIMEOUT_S = 30.0
+#: How long to wait for the ready line (s). The first start after an install compiles the
+#: plant (numba caches it for later starts): 28.5 s alone on this 2-CPU machine in a slow
+#: hour, and longer with other first starts compiling beside it. A child that exits is seen
+#: at once, whatever this is.
+READY_TIMEOUT_S = 300.0
 
 
 def free_udp_port() -> int:
@@ -124,8 +128,10 @@ class MockProcess:
         self.stderr = OutputReader(self.proc.stderr)
         self.ready_line = self.stdout.next_line(ready_timeout) or ""
         if "ready" not in self.ready_line:
+            exited = self.proc.poll() is not None
             code, err = self.stop()
-            raise RuntimeError(f"sitl-mock did not start (exit {code}): {err.strip()[-500:]}")
+            why = f"exited ({code})" if exited else f"printed no ready line in {ready_timeout:g} s"
+            raise RuntimeError(f"sitl-mock {why}: {err.strip()[-500:]}")
 
     @property
     def url(self) -> str:

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import pytest
+
 from sitl_mock.cli import main
+from sitl_mock.process import MockProcess
 
 
 def test_bad_period_and_links_exit_2(capsys):
@@ -16,3 +19,10 @@ def test_bad_period_and_links_exit_2(capsys):
 def test_bad_rt_priority_exits_2(capsys):
     assert main(["--rt-priority", "100"]) == 2
     assert "--rt-priority" in capsys.readouterr().err
+
+
+def test_a_mock_child_that_exits_is_reported_with_its_message():
+    """``MockProcess`` sees a child that exits at once, with its exit code and stderr,
+    rather than waiting out the ready timeout (long: a first start compiles the plant)."""
+    with pytest.raises(RuntimeError, match=r"sitl-mock exited \(2\): .*--rt-priority"):
+        MockProcess("--rt-priority", "100", gcs=False)
