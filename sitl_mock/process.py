@@ -128,7 +128,8 @@ class MockProcess:
         self.stderr = OutputReader(self.proc.stderr)
         self.ready_line = self.stdout.next_line(ready_timeout) or ""
         if "ready" not in self.ready_line:
-            exited = self.proc.poll() is not None
+            # Its stdout ends when it exits; poll() may not have seen the exit yet.
+            exited = self.stdout.closed
             code, err = self.stop()
             why = f"exited ({code})" if exited else f"printed no ready line in {ready_timeout:g} s"
             raise RuntimeError(f"sitl-mock {why}: {err.strip()[-500:]}")
