@@ -3,14 +3,14 @@
     reference -> TD -> position loop (ESO + law) -> decoupling (Eqs. 13-14)
               -> TD on the attitude command -> attitude loop (ESO + law) -> torques
 
-One compiled kernel steps every vehicle of a batch through both loops, on all
-threads from ``PARALLEL_MIN_BATCH`` vehicles on; the blocks it calls
-(``td_update``, ``eso_update``, ``law_update``: pure, state in and state out)
-are the same functions the block classes use, and ``thrust_and_attitude_sc``
-is the core of ``thrust_and_attitude``. A
-controller (the paper's "Proposed", the ADRC baseline, ...) is a
-``CascadeSpec``: which TD, ESO and law each loop uses, with their
-parameters.
+One compiled kernel steps every vehicle of a batch through both loops, ``LANES``
+vehicles at a time laid out in rows so that each stage is a loop the compiler
+vectorises across them, on all threads from ``PARALLEL_MIN_BATCH`` vehicles on. The
+blocks it calls (``td_update``, ``eso_update``, ``law_update``: pure, state in and
+state out) are the same functions the block classes use, and
+``thrust_and_attitude_sc`` is the core of ``thrust_and_attitude``. A controller (the
+paper's "Proposed", the ADRC baseline, ...) is a ``CascadeSpec``: which TD, ESO and law
+each loop uses, with their parameters.
 
 Units: position m, angles rad, thrust N, torques N m, time s. Frames: the
 paper's z-up world and FLU body (see ``sitl_mock.plant`` for the state
@@ -22,14 +22,23 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numba
 import numpy as np
-from numba import njit, prange
+from numba import get_thread_id, njit, prange
 
 from .decoupling import thrust_and_attitude_sc
-from .differentiators import N_TD_PARAMS, td_update
-from .feedback import N_LAW_PARAMS, law_update
+from .differentiators import N_TD_PARAMS, TD_HAN, TD_ISTD, TD_SIGMOID, td_update
+from .feedback import LAW_PD, LAW_SUPER_TWISTING, N_LAW_PARAMS, law_update
+from .lane_math import load, select, sincos, store
 from .nonlinear import sat
-from .observers import ESO_VARIABLE_GAIN, N_ESO_PARAMS, eso_update
+from .observers import (
+    ESO_FINITE_TIME,
+    ESO_FIXED_TIME,
+    ESO_LINEAR,
+    ESO_VARIABLE_GAIN,
+    N_ESO_PARAMS,
+    eso_update,
+)
 
 # Controller state per vehicle: TDs hold (x1, x2), ESOs (z1, z2, z3, L), laws an integrator.
 POS_TD, POS_ESO, POS_ETA = 0, 6, 18
@@ -128,18 +137,33 @@ def external_vertical(spec: CascadeSpec) -> CascadeSpec:
 #: CPUs. Every vehicle is computed alike either way (bit for bit).
 PARALLEL_MIN_BATCH = 256
 
+#: Vehicles stepped together: the kernel copies a block of them into rows, one row of
+#: ``LANES`` values per quantity, and runs each stage of the cascade as a loop along the
+#: rows, which the compiler vectorises across the vehicles.
+LANES = 64
+# A block's rows: the controller state, the internals, the inputs, and what one stage
+# passes to the next (sin/cos of the measured yaw, the position ESOs' known input, the
+# torque limits' flags).
+R_STATE, R_INT = 0, STATE_SIZE
+R_MEAS = R_INT + N_INTERNALS
+R_REF = R_MEAS + 12
+R_YAW = R_REF + 4
+R_BU = R_YAW + 2
+R_LIM = R_BU + 3
+ROWS = R_LIM + 3
 
 # The kernel hands the blocks their parameters as tuples (values, not arrays: an array
-# passed to a compiled call is reference-counted, an atomic operation per call).
+# passed to a compiled call is reference-counted, and inside a loop those calls keep it
+# from vectorising).
 assert (N_TD_PARAMS, N_ESO_PARAMS, N_LAW_PARAMS) == (6, 9, 7)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _td_params(tdp, r):
     return (tdp[r, 0], tdp[r, 1], tdp[r, 2], tdp[r, 3], tdp[r, 4], tdp[r, 5])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _eso_params(esop, r):
     return (
         esop[r, 0], esop[r, 1], esop[r, 2], esop[r, 3], esop[r, 4], esop[r, 5], esop[r, 6],
@@ -147,7 +171,7 @@ def _eso_params(esop, r):
     )  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _law_params(lawp, r, j):
     return (
         lawp[r, j, 0], lawp[r, j, 1], lawp[r, j, 2], lawp[r, j, 3], lawp[r, j, 4],
@@ -155,114 +179,226 @@ def _law_params(lawp, r, j):
     )  # fmt: skip
 
 
-@njit(cache=True, inline="always")
-def _cascade_vehicle(
-    i, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench, internals
-):
-    """Step vehicle ``i`` of the batch: reads and writes row ``i`` of the arrays only
-    (``tan_tilt`` = tan(tilt_max), the same for all)."""
-    mass, g = nom[N_MASS], nom[N_G]
-    g_comp = g if nom[N_COMP_G] != 0.0 else 0.0
-    use_meas_vel = nom[N_VEL_MEAS] != 0.0
-    td_pos, td_att = _td_params(tdp, 0), _td_params(tdp, 1)
-    eso_pos, eso_att = _eso_params(esop, 0), _eso_params(esop, 1)
-    phi, theta, psi = meas[i, 6], meas[i, 7], meas[i, 8]
-    u_prev = cstate[i, U_PREV]
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    sp, cp = math.sin(psi), math.cos(psi)
-    # The position ESO's known input: what the last thrust does at the measured attitude.
-    a_cmd = u_prev / mass
-    bu0 = (cf * st * cp + sf * sp) * a_cmd
-    bu1 = (cf * st * sp - sf * cp) * a_cmd
-    bu2 = cf * ct * a_cmd - g_comp
-    for j in range(3):
-        bu = bu0 if j == 0 else (bu1 if j == 1 else bu2)
-        t, o, y = POS_TD + 2 * j, POS_ESO + 4 * j, meas[i, j]
-        x1, x2, acc_ref = td_update(kinds[0], td_pos, cstate[i, t], cstate[i, t + 1], ref[i, j], dt)
-        z1, z2, z3, gain = eso_update(
-            kinds[1], eso_pos, cstate[i, o], cstate[i, o + 1], cstate[i, o + 2], cstate[i, o + 3],
-            y, bu, dt,
+@njit(cache=True, inline="always", error_model="numpy")
+def _row(r, i):
+    return r * LANES + i
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _td_lanes(w, m, kind, p, x_row, v_row, out, dt):
+    for i in range(m):
+        x1, x2, acc = td_update(
+            kind, p, load(w, _row(x_row, i)), load(w, _row(x_row + 1, i)), load(w, _row(v_row, i)),
+            dt,
         )  # fmt: skip
-        e = x1 - y
-        de = x2 - (meas[i, 3 + j] if use_meas_vel else z2)
-        acc, sigma, eta = law_update(
-            kinds[2], _law_params(lawp, 0, j), cstate[i, POS_ETA + j], e, de, acc_ref, z3, dt
-        )
-        cstate[i, t], cstate[i, t + 1] = x1, x2
-        cstate[i, o], cstate[i, o + 1], cstate[i, o + 2], cstate[i, o + 3] = z1, z2, z3, gain
-        cstate[i, POS_ETA + j] = eta
-        internals[i, 24 + j] = acc
-        internals[i, j], internals[i, 3 + j], internals[i, 6 + j] = x1, x2, acc_ref
-        internals[i, 9 + j], internals[i, 12 + j] = z1, z2
-        internals[i, 15 + j], internals[i, 18 + j] = z3, gain
-        internals[i, 21 + j] = sigma
-    if nom[N_EXT_VERT] != 0.0:
-        # The autopilot holds the height (its own loop on a climb rate): the thrust it
-        # applies produces the reference's vertical acceleration, so the tilt (and the
-        # thrust the position ESOs assume) follow from that, not from the z law.
-        internals[i, 26] = internals[i, 8] + g
+        store(w, _row(x_row, i), x1)
+        store(w, _row(x_row + 1, i), x2)
+        store(w, _row(out, i), x1)
+        store(w, _row(out + 3, i), x2)
+        store(w, _row(out + 6, i), acc)
+
+
+@njit(cache=True, error_model="numpy")
+def _td_stage(w, m, kind, p, x_row, v_row, out, dt):
+    """One axis's TD for the block: state rows ``x_row``, ``x_row + 1``, input ``v_row``,
+    internals (x1, x2, dx2/dt) at ``out``, ``out + 3``, ``out + 6``. A loop per kind, so
+    that in each the kind is a constant and the loop vectorises."""
+    if kind == TD_ISTD:
+        _td_lanes(w, m, TD_ISTD, p, x_row, v_row, out, dt)
+    elif kind == TD_HAN:
+        _td_lanes(w, m, TD_HAN, p, x_row, v_row, out, dt)
     else:
-        internals[i, 26] += g_comp
-    u_t, phi_d, theta_d, tilt_limited = thrust_and_attitude_sc(
-        internals[i, 24], internals[i, 25], internals[i, 26], sp, cp, mass, nom[N_VZMIN], tan_tilt
-    )
-    u_sat = sat(u_t, nom[N_TMIN], nom[N_TMAX])
-    internals[i, 27], internals[i, 28], internals[i, 29] = phi_d, theta_d, ref[i, 3]
-    torque_limited = False
-    wrench[i, 0] = u_sat
-    cstate[i, U_PREV] = u_sat
-    for j in range(3):
-        cmd = phi_d if j == 0 else (theta_d if j == 1 else ref[i, 3])
-        inertia = nom[N_JX + j]
-        t, o, y = ATT_TD + 2 * j, ATT_ESO + 4 * j, meas[i, 6 + j]
-        x1, x2, acc_ref = td_update(kinds[3], td_att, cstate[i, t], cstate[i, t + 1], cmd, dt)
-        z1, z2, z3, gain = eso_update(
-            kinds[4], eso_att, cstate[i, o], cstate[i, o + 1], cstate[i, o + 2], cstate[i, o + 3],
-            y, cstate[i, U_PREV + 1 + j] / inertia, dt,
+        _td_lanes(w, m, TD_SIGMOID, p, x_row, v_row, out, dt)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _eso_lanes(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
+    for i in range(m):
+        z1, z2, z3, L = eso_update(
+            kind, p, load(w, _row(z_row, i)), load(w, _row(z_row + 1, i)),
+            load(w, _row(z_row + 2, i)), load(w, _row(z_row + 3, i)), load(w, _row(y_row, i)),
+            load(w, _row(u_row, i)) / gain, dt,
         )  # fmt: skip
-        e = x1 - y
-        de = x2 - (meas[i, 9 + j] if use_meas_vel else z2)
-        alpha, sigma, eta = law_update(
-            kinds[5], _law_params(lawp, 1, j), cstate[i, ATT_ETA + j], e, de, acc_ref, z3, dt
+        store(w, _row(z_row, i), z1)
+        store(w, _row(z_row + 1, i), z2)
+        store(w, _row(z_row + 2, i), z3)
+        store(w, _row(z_row + 3, i), L)
+        store(w, _row(out + 9, i), z1)
+        store(w, _row(out + 12, i), z2)
+        store(w, _row(out + 15, i), z3)
+        store(w, _row(out + 18, i), L)
+
+
+@njit(cache=True, error_model="numpy")
+def _eso_stage(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
+    """One axis's ESO: state rows ``z_row`` .. ``z_row + 3``, measurement ``y_row``, known
+    input ``u_row / gain``; internals (z1, z2, z3, L) at ``out + 9`` .. ``out + 18``."""
+    if kind == ESO_VARIABLE_GAIN:
+        _eso_lanes(w, m, ESO_VARIABLE_GAIN, p, z_row, y_row, u_row, gain, out, dt)
+    elif kind == ESO_LINEAR:
+        _eso_lanes(w, m, ESO_LINEAR, p, z_row, y_row, u_row, gain, out, dt)
+    elif kind == ESO_FINITE_TIME:
+        _eso_lanes(w, m, ESO_FINITE_TIME, p, z_row, y_row, u_row, gain, out, dt)
+    else:
+        _eso_lanes(w, m, ESO_FIXED_TIME, p, z_row, y_row, u_row, gain, out, dt)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _law_lanes(w, m, kind, p, eta_row, y_row, vel_row, use_meas, out, a_row, flag_row, scale, dt):
+    inertia, limit = scale
+    for i in range(m):
+        e = load(w, _row(out, i)) - load(w, _row(y_row, i))
+        rate = select(use_meas, load(w, _row(vel_row, i)), load(w, _row(out + 12, i)))
+        acc, sigma, eta = law_update(
+            kind, p, load(w, _row(eta_row, i)), e, load(w, _row(out + 3, i)) - rate,
+            load(w, _row(out + 6, i)), load(w, _row(out + 15, i)), dt,
+        )  # fmt: skip
+        store(w, _row(eta_row, i), eta)
+        store(w, _row(out + 21, i), sigma)
+        wanted = inertia * acc
+        applied = sat(wanted, -limit, limit)
+        store(w, _row(a_row, i), applied)
+        store(w, _row(flag_row, i), select(applied != wanted, 1.0, 0.0))
+
+
+@njit(cache=True, error_model="numpy")
+def _law_stage(w, m, kind, p, eta_row, y_row, vel_row, use_meas, out, a_row, flag_row, scale, dt):
+    """One axis's law on its TD's and ESO's internals at ``out``: ``inertia * acc``
+    (``scale = (inertia, limit)``) clipped to ``+-limit`` into ``a_row``, whether it was
+    clipped into ``flag_row``."""
+    if kind == LAW_SUPER_TWISTING:
+        _law_lanes(
+            w, m, LAW_SUPER_TWISTING, p, eta_row, y_row, vel_row, use_meas, out, a_row, flag_row,
+            scale, dt,
+        )  # fmt: skip
+    else:
+        _law_lanes(
+            w, m, LAW_PD, p, eta_row, y_row, vel_row, use_meas, out, a_row, flag_row, scale, dt
         )
-        limit = nom[N_TQX + j]
-        tau = sat(inertia * alpha, -limit, limit)
-        torque_limited = torque_limited or tau != inertia * alpha
-        wrench[i, 1 + j] = tau
-        cstate[i, t], cstate[i, t + 1] = x1, x2
-        cstate[i, o], cstate[i, o + 1], cstate[i, o + 2], cstate[i, o + 3] = z1, z2, z3, gain
-        cstate[i, ATT_ETA + j] = eta
-        cstate[i, U_PREV + 1 + j] = tau
-        internals[i, 30 + j], internals[i, 33 + j], internals[i, 36 + j] = x1, x2, acc_ref
-        internals[i, 39 + j], internals[i, 42 + j] = z1, z2
-        internals[i, 45 + j], internals[i, 48 + j] = z3, gain
-        internals[i, 51 + j] = sigma
-    internals[i, 54] = tilt_limited
-    internals[i, 55] = u_sat != u_t
-    internals[i, 56] = torque_limited
+
+
+@njit(cache=True, error_model="numpy")
+def _known_thrust_input(w, m, mass, g_comp):
+    """The position ESOs' known input, what the last thrust does at the measured attitude,
+    and sin/cos of the measured yaw for the decoupling."""
+    for i in range(m):
+        sf, cf = sincos(load(w, _row(R_MEAS + 6, i)))
+        st, ct = sincos(load(w, _row(R_MEAS + 7, i)))
+        sp, cp = sincos(load(w, _row(R_MEAS + 8, i)))
+        store(w, _row(R_YAW, i), sp)
+        store(w, _row(R_YAW + 1, i), cp)
+        a_cmd = load(w, _row(U_PREV, i)) / mass
+        store(w, _row(R_BU, i), (cf * st * cp + sf * sp) * a_cmd)
+        store(w, _row(R_BU + 1, i), (cf * st * sp - sf * cp) * a_cmd)
+        store(w, _row(R_BU + 2, i), cf * ct * a_cmd - g_comp)
+
+
+@njit(cache=True, error_model="numpy")
+def _decouple(w, m, nom, g_comp, tan_tilt):
+    """Eqs. 13-14 for the block: the position laws' accelerations -> thrust and the
+    attitude command."""
+    mass, g = nom[N_MASS], nom[N_G]
+    # With the autopilot holding the height (its own loop on a climb rate), the thrust it
+    # applies produces the reference's vertical acceleration, so the tilt (and the thrust
+    # the position ESOs assume) follow from that, not from the z law.
+    ext = nom[N_EXT_VERT] != 0.0
+    for i in range(m):
+        vz = select(ext, load(w, _row(R_INT + 8, i)) + g, load(w, _row(R_INT + 26, i)) + g_comp)
+        store(w, _row(R_INT + 26, i), vz)
+        u_t, phi_d, theta_d, tilt_limited = thrust_and_attitude_sc(
+            load(w, _row(R_INT + 24, i)), load(w, _row(R_INT + 25, i)), vz,
+            load(w, _row(R_YAW, i)), load(w, _row(R_YAW + 1, i)), mass, nom[N_VZMIN], tan_tilt,
+        )  # fmt: skip
+        u_sat = sat(u_t, nom[N_TMIN], nom[N_TMAX])
+        store(w, _row(R_INT + 27, i), phi_d)
+        store(w, _row(R_INT + 28, i), theta_d)
+        store(w, _row(R_INT + 29, i), load(w, _row(R_REF + 3, i)))
+        store(w, _row(U_PREV, i), u_sat)
+        store(w, _row(R_INT + 54, i), select(tilt_limited, 1.0, 0.0))
+        store(w, _row(R_INT + 55, i), select(u_sat != u_t, 1.0, 0.0))
+
+
+@njit(cache=True, error_model="numpy")
+def _torque_flags(w, m):
+    for i in range(m):
+        clipped = (
+            load(w, _row(R_LIM, i)) + load(w, _row(R_LIM + 1, i)) + load(w, _row(R_LIM + 2, i))
+        )
+        store(w, _row(R_INT + 56, i), select(clipped > 0.0, 1.0, 0.0))
+
+
+@njit(cache=True, error_model="numpy")
+def _cascade_block(
+    lo, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench, internals, w
+):
+    """Step vehicles ``lo`` .. ``lo + LANES - 1`` (those there are) through both loops, in
+    the rows ``w`` (ROWS * LANES)."""
+    m = min(LANES, meas.shape[0] - lo)
+    for i in range(m):
+        for k in range(STATE_SIZE):
+            w[_row(R_STATE + k, i)] = cstate[lo + i, k]
+        for k in range(12):
+            w[_row(R_MEAS + k, i)] = meas[lo + i, k]
+        for k in range(4):
+            w[_row(R_REF + k, i)] = ref[lo + i, k]
+    g_comp = nom[N_G] if nom[N_COMP_G] != 0.0 else 0.0
+    use_meas = nom[N_VEL_MEAS] != 0.0
+    _known_thrust_input(w, m, nom[N_MASS], g_comp)
+    td_pos, eso_pos = _td_params(tdp, 0), _eso_params(esop, 0)
+    for j in range(3):
+        out = R_INT + j
+        _td_stage(w, m, kinds[0], td_pos, POS_TD + 2 * j, R_REF + j, out, dt)
+        _eso_stage(w, m, kinds[1], eso_pos, POS_ESO + 4 * j, R_MEAS + j, R_BU + j, 1.0, out, dt)
+        _law_stage(
+            w, m, kinds[2], _law_params(lawp, 0, j), POS_ETA + j, R_MEAS + j, R_MEAS + 3 + j,
+            use_meas, out, R_INT + 24 + j, R_LIM + j, (1.0, np.inf), dt,
+        )  # fmt: skip
+    _decouple(w, m, nom, g_comp, tan_tilt)
+    td_att, eso_att = _td_params(tdp, 1), _eso_params(esop, 1)
+    for j in range(3):
+        out, torque, inertia = R_INT + 30 + j, U_PREV + 1 + j, nom[N_JX + j]
+        _td_stage(w, m, kinds[3], td_att, ATT_TD + 2 * j, R_INT + 27 + j, out, dt)
+        _eso_stage(
+            w, m, kinds[4], eso_att, ATT_ESO + 4 * j, R_MEAS + 6 + j, torque, inertia, out, dt
+        )
+        _law_stage(
+            w, m, kinds[5], _law_params(lawp, 1, j), ATT_ETA + j, R_MEAS + 6 + j, R_MEAS + 9 + j,
+            use_meas, out, torque, R_LIM + j, (inertia, nom[N_TQX + j]), dt,
+        )  # fmt: skip
+    _torque_flags(w, m)
+    for i in range(m):
+        for k in range(STATE_SIZE):
+            cstate[lo + i, k] = w[_row(R_STATE + k, i)]
+        for k in range(N_INTERNALS):
+            internals[lo + i, k] = w[_row(R_INT + k, i)]
+        for k in range(4):
+            wrench[lo + i, k] = w[_row(U_PREV + k, i)]
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def cascade_batch(kinds, tdp, esop, lawp, nom, cstate, ref, meas, dt, wrench, internals):
+def cascade_batch(kinds, tdp, esop, lawp, nom, cstate, ref, meas, dt, wrench, internals, rows):
     """Step every vehicle's cascade by ``dt``: ``ref`` (N, 4) = (x, y, z, psi) desired,
     ``meas`` (N, 12) the plant state; writes ``wrench`` (N, 4) and ``internals`` (N, K).
+    ``rows`` (threads, ROWS * LANES) holds the block each thread steps.
 
-    One vehicle and N vehicles run the same ``_cascade_vehicle``; from
-    ``PARALLEL_MIN_BATCH`` vehicles on, the vehicles are shared out among the threads.
+    One vehicle and N vehicles run the same blocks; from ``PARALLEL_MIN_BATCH`` vehicles
+    on, the blocks are shared out among the threads.
     """
     n = meas.shape[0]
+    blocks = (n + LANES - 1) // LANES
     tan_tilt = math.tan(nom[N_TILT])
     if n < PARALLEL_MIN_BATCH:
-        for i in range(n):
-            _cascade_vehicle(
-                i, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench, internals
-            )
+        for b in range(blocks):
+            _cascade_block(
+                b * LANES, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench,
+                internals, rows[0],
+            )  # fmt: skip
     else:
-        for i in prange(n):
-            _cascade_vehicle(
-                i, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench, internals
-            )
+        for b in prange(blocks):
+            _cascade_block(
+                b * LANES, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench,
+                internals, rows[get_thread_id()],
+            )  # fmt: skip
 
 
 def _readable(value: np.ndarray, buffer: np.ndarray) -> np.ndarray:
@@ -307,6 +443,7 @@ class CascadeController:
         self._meas = np.zeros((n, 12))
         self._wrench = np.zeros((n, 4))
         self._internals = np.zeros((n, N_INTERNALS))
+        self._rows = np.empty((numba.config.NUMBA_NUM_THREADS, ROWS * LANES))
 
     def reset(
         self,
@@ -361,6 +498,7 @@ class CascadeController:
             dt,
             self._wrench,
             self._internals,
+            self._rows,
         )
         return self._wrench[0] if self.batch is None else self._wrench
 

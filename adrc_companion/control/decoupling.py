@@ -17,8 +17,10 @@ import math
 
 from numba import njit
 
+from .lane_math import atan2, select, sqrt
 
-@njit(cache=True)
+
+@njit(cache=True, error_model="numpy")
 def virtual_acceleration(
     u_t: float, phi: float, theta: float, psi: float, mass: float
 ) -> tuple[float, float, float]:
@@ -30,7 +32,7 @@ def virtual_acceleration(
     return (cp * st * cf + sp * sf) * a, (sp * st * cf - cp * sf) * a, ct * cf * a
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def thrust_and_attitude(
     vx: float, vy: float, vz: float, psi: float, mass: float, vz_min: float, tilt_max: float
 ) -> tuple[float, float, float, bool]:
@@ -45,7 +47,7 @@ def thrust_and_attitude(
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def thrust_and_attitude_sc(
     vx: float,
     vy: float,
@@ -63,14 +65,14 @@ def thrust_and_attitude_sc(
     sp, cp = sin_psi, cos_psi
     a_fwd = cp * vx + sp * vy
     a_side = sp * vx - cp * vy
-    horizontal = math.sqrt(a_fwd * a_fwd + a_side * a_side)
+    horizontal = sqrt(a_fwd * a_fwd + a_side * a_side)
     bound = vz * tan_tilt_max
-    if horizontal > bound:
-        scale = bound / horizontal
-        a_fwd *= scale
-        a_side *= scale
-        limited = True
-    theta_d = math.atan2(a_fwd, vz)
-    phi_d = math.atan2(a_side, math.sqrt(a_fwd * a_fwd + vz * vz))
-    u_t = mass * math.sqrt(a_fwd * a_fwd + a_side * a_side + vz * vz)
+    tilted = horizontal > bound
+    scale = select(tilted, bound / horizontal, 1.0)
+    a_fwd *= scale
+    a_side *= scale
+    limited = limited | tilted
+    theta_d = atan2(a_fwd, vz)
+    phi_d = atan2(a_side, sqrt(a_fwd * a_fwd + vz * vz))
+    u_t = mass * sqrt(a_fwd * a_fwd + a_side * a_side + vz * vz)
     return u_t, phi_d, theta_d, limited

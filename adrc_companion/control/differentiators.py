@@ -20,7 +20,8 @@ import numpy as np
 from numba import njit
 
 from ._channels import as_channels, shaped
-from .nonlinear import isig, sig, sign, tanh
+from .lane_math import pow_abs, select
+from .nonlinear import isig, sign, tanh
 
 TD_HAN, TD_SIGMOID, TD_ISTD = 0, 1, 2
 N_TD_PARAMS = 6
@@ -28,17 +29,17 @@ N_TD_PARAMS = 6
 ISTD_ATTRACTORS = ("sigmoid", "terminal")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def td_acceleration(kind: int, p: np.ndarray, x1: float, x2: float, v: float) -> float:
     """``dx2/dt`` of the tracking differentiator ``kind`` with parameters ``p``."""
     e = x1 - v
     r = p[0]
     if kind == TD_ISTD:
         alpha, beta, gamma, sigma = p[1], p[2], p[3], p[4]
-        if p[5] == 0.0:
-            pull = alpha * math.pow(abs(e), sigma) * isig(beta * e)
-        else:
-            pull = alpha * sig(e, sigma)
+        power = pow_abs(e, sigma)
+        sigmoid = alpha * power * isig(beta * e)
+        terminal = alpha * select(e == 0.0, 0.0, math.copysign(power, e))
+        pull = select(p[5] == 0.0, sigmoid, terminal)
         return -r * r * (pull + gamma * isig(x2 / r))
     if kind == TD_HAN:
         return -r * sign(e + x2 * abs(x2) / (2.0 * r))
@@ -46,7 +47,7 @@ def td_acceleration(kind: int, p: np.ndarray, x1: float, x2: float, v: float) ->
     return -r * r * (0.5 * mu0 * tanh(0.5 * mu1 * e) + 0.5 * mu2 * tanh(0.5 * mu3 * x2 / r))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def td_update(
     kind: int, p: np.ndarray, x1: float, x2: float, v: float, dt: float
 ) -> tuple[float, float, float]:
@@ -55,7 +56,7 @@ def td_update(
     return x1 + dt * x2, x2 + dt * acc, acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def td_batch(kind, p, x, v, dt, acc):
     """``td_update`` over flat channels: ``x`` (2n,), ``v`` and ``acc`` (n,)."""
     for i in range(v.shape[0]):

@@ -2,7 +2,8 @@
 
 Every block of ``adrc_companion.control`` builds on these, inside compiled
 loops over a batch of channels, so one implementation serves one vehicle and
-N vehicles.
+N vehicles. They are branch-free and call no libm function (``lane_math``), so that
+the cascade kernel's loops over vehicles vectorise.
 """
 
 from __future__ import annotations
@@ -11,23 +12,24 @@ import math
 
 from numba import njit
 
+from .lane_math import pow_abs, select, sqrt, tanh
 
-@njit(cache=True, inline="always")
+
+@njit(cache=True, inline="always", error_model="numpy")
 def sign(x: float) -> float:
     """sign(x) with sign(0) = 0 (Section 3.1)."""
-    return (x > 0.0) - (x < 0.0)
+    return select(x > 0.0, 1.0, select(x < 0.0, -1.0, 0.0))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def sig(x: float, a: float) -> float:
-    """``sig^a(x) = sign(x) |x|^a``, written ``⌊x⌉^a`` in Eqs. 29, 50 and 63-64."""
-    if x == 0.0:
-        return 0.0
-    if a == 0.5:
-        # The super-twisting exponent: sqrt (correctly rounded, far cheaper) gives the same
-        # bits as glibc's pow(x, 0.5) (checked on 4.5e8 arguments).
-        return math.copysign(math.sqrt(abs(x)), x)
-    return math.copysign(math.pow(abs(x), a), x)
+    """``sig^a(x) = sign(x) |x|^a``, written ``⌊x⌉^a`` in Eqs. 29, 50 and 63-64 (``a > 0``).
+
+    ``a = 0.5`` (the super-twisting exponent) is a square root, exact and far cheaper; a
+    caller whose ``a`` is a constant compiles only the form it uses.
+    """
+    power = select(a == 0.5, sqrt(abs(x)), pow_abs(x, a))
+    return select(x == 0.0, 0.0, math.copysign(power, x))
 
 
 def zone_slope(a: float, delta: float) -> float:
@@ -35,7 +37,7 @@ def zone_slope(a: float, delta: float) -> float:
     return delta ** (a - 1.0) if delta > 0.0 else 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def fal(x: float, a: float, delta: float, slope: float) -> float:
     """``sig^a(x)`` with a linear zone: ``x delta^(a-1)`` for ``|x| < delta`` (Han's ``fal``).
 
@@ -45,39 +47,11 @@ def fal(x: float, a: float, delta: float, slope: float) -> float:
     keeps a sampled or lagged loop around it from cycling (docs/paper-notes.md, point 5).
     ``a = 0`` gives ``sign`` with a saturated ramp, ``sat(x / delta)``.
     """
-    if abs(x) < delta:
-        return x * slope
-    if a == 0.0:
-        return sign(x)
-    return sig(x, a)
+    outside = select(a == 0.0, sign(x), sig(x, a))
+    return select(abs(x) < delta, x * slope, outside)
 
 
-#: Moshier's rational approximation of tanh on |x| <= 0.625 (Cephes ``tanh.c``):
-#: ``tanh x = x + x^3 P(x^2) / Q(x^2)``, within 1 ulp of the exact value there.
-_TANH_P = (-9.64399179425052238628e-1, -9.92877231001918586564e1, -1.61468768441708447952e3)
-_TANH_Q = (1.12811678491632931402e2, 2.23548839060100448583e3, 4.84406305325125486048e3)
-
-
-@njit(cache=True, inline="always")
-def tanh(x: float) -> float:
-    """``tanh(x)`` within 1.4 ulp (libm's: 1.2), inlined: a rational function for
-    ``|x| <= 0.625`` and ``1 - 2 / (exp(2|x|) + 1)`` beyond.
-
-    The TDs' arguments are almost always in the rational range, where this costs a third
-    of a call to libm's ``tanh``: twelve of them a control step were a fifth of the
-    cascade's time (docs/results.md, speed).
-    """
-    z = abs(x)
-    if z > 0.625:
-        r = 1.0 - 2.0 / (math.exp(2.0 * z) + 1.0)
-        return r if x > 0.0 else -r
-    s = x * x
-    p = (_TANH_P[0] * s + _TANH_P[1]) * s + _TANH_P[2]
-    q = ((s + _TANH_Q[0]) * s + _TANH_Q[1]) * s + _TANH_Q[2]
-    return x + x * s * (p / q)
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def isig(x: float) -> float:
     """Improved sigmoid ``2 / (1 + exp(-x)) - 1`` of Eq. 18, as ``tanh(x / 2)``.
 
@@ -88,7 +62,7 @@ def isig(x: float) -> float:
     return tanh(0.5 * x)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def sat(x: float, lo: float, hi: float) -> float:
     """Clamp ``x`` to ``[lo, hi]``."""
     return min(max(x, lo), hi)

@@ -12,12 +12,11 @@ the VGFESO only). Explicit Euler at the caller's ``dt`` (s).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from ._channels import as_channels, block_params, shaped
+from .lane_math import pow_abs, select, sqrt
 from .nonlinear import fal, sig, sign, zone_slope
 
 ESO_LINEAR, ESO_FINITE_TIME, ESO_FIXED_TIME, ESO_VARIABLE_GAIN = 0, 1, 2, 3
@@ -26,24 +25,20 @@ N_ESO_PARAMS = 9
 GAIN_RULES = ("inside", "outside", "closed_form")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def vgfeso_gain(p: np.ndarray, L: float, e: float, dt: float) -> float:
     """The adapted ``L`` after one step of the configured rule (Eq. 30 and the text after it)."""
     k, eps, rule, floor = p[1], p[2], p[5], p[4]
-    if rule == 0.0:
-        if abs(e) <= eps:
-            L += dt * k * abs(e)
-    elif rule == 1.0:
-        if abs(e) > eps:
-            L += dt * k * abs(e)
-    else:
-        lam1 = p[0]
-        k_text = 2.0 * (5.0 / ((lam1 + 1.0) * eps**3)) ** (2.0 / 3.0)
-        L = 0.5 * k_text * min(e * e, eps * eps)
-    return max(L, floor)
+    ae = abs(e)
+    step = L + dt * k * ae
+    inside = select(ae <= eps, step, L)
+    outside = select(ae > eps, step, L)
+    k_text = 2.0 * pow_abs(5.0 / ((p[0] + 1.0) * (eps * eps * eps)), 2.0 / 3.0)
+    closed_form = 0.5 * k_text * min(e * e, eps * eps)
+    return max(select(rule == 0.0, inside, select(rule == 1.0, outside, closed_form)), floor)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def eso_update(
     kind: int,
     p: np.ndarray,
@@ -73,13 +68,13 @@ def eso_update(
         L = vgfeso_gain(p, L, e, dt)
         lam1, zone = p[0], p[6]
         s1 = fal(e, lam1, zone, p[7])
-        c1 = math.sqrt(L) * s1
+        c1 = sqrt(L) * s1
         c2 = 0.5 * L * s1
         c3 = L * fal(e, 2.0 * lam1 - 1.0, zone, p[8])
     return z1 + dt * (z2 - c1), z2 + dt * (z3 - c2 + bu), z3 - dt * c3, L
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def eso_batch(kind, p, z, y, bu, dt):
     """``eso_update`` over flat channels: ``z`` (4n,), ``y`` and ``bu`` (n,)."""
     for i in range(y.shape[0]):

@@ -30,7 +30,7 @@ from ._channels import as_channels, shaped
 from .nonlinear import fal, zone_slope
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def super_twisting_update(
     p: np.ndarray,
     eta: float,
@@ -71,7 +71,7 @@ def super_twisting_params(
     )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _stw_batch(p, eta, e, de, acc_ref, d_hat, dt, acc, sigma):
     for j in range(e.shape[0]):
         acc[j], sigma[j], eta[j] = super_twisting_update(

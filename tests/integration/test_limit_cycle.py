@@ -9,18 +9,18 @@ the position STW's boundary layer):
 
     zone  layer  helix > 0.3 Hz     helix > 1 Hz        hover > 0.3 Hz     helix IAE sum
     1e-4  0.1    0.0072 at 0.7 Hz   0.0016 at 1.1 Hz    0.00078 at 0.8 Hz  0.939 (paper.yaml)
-    0     0.1    0.0172 at 5.7 Hz   0.0172 at 5.7 Hz    0.0135 at 5.7 Hz   0.941
+    0     0.1    0.0170 at 5.7 Hz   0.0170 at 5.7 Hz    0.0171 at 5.7 Hz   0.940
     1e-4  0      0.0218 at 2.1 Hz   0.0218 at 2.1 Hz    0.0202 at 2.1 Hz   0.946
-    0     0      0.0149 at 2.5 Hz   0.0149 at 2.5 Hz    0.0167 at 5.8 Hz   0.997 (Eqs. 29, 50-51)
+    0     0      0.0187 at 5.7 Hz   0.0187 at 5.7 Hz    0.0121 at 5.7 Hz   1.035 (Eqs. 29, 50-51)
 
 A cycle is the same in hover as on the helix. The chosen config's 0.7 Hz peak on the
 helix is not one: it is the loop ringing after the position ISTD's kinks at the helix's
 velocity reversals, and it is not there in hover; the cycles are at 2-6 Hz, so the
 helix cases are judged above 1 Hz. Without the remedies the figures are chaotic: a
-last-bit change of the arithmetic moves them by tens of percent (0.0177 at 5.8 Hz and
-0.0184 in hover before the faster plant and tanh of 2026-12-15), the chosen config's by
+last-bit change of the arithmetic moves them by tens of percent (0.0149 at 2.5 Hz and
+0.0167 in hover with libm's functions, before the lanes kernel), the chosen config's by
 less than 1e-10. At the demo's 2 ms period the chosen config gives 0.0071 rad on the
-helix (0.0026 above 1 Hz; 0.029 at 4.3 Hz with neither remedy).
+helix (0.0026 above 1 Hz; 0.036 at 4.2 Hz with neither remedy).
 """
 
 from __future__ import annotations
