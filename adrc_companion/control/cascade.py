@@ -22,9 +22,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numba
 import numpy as np
-from numba import get_thread_id, njit, prange
+from numba import njit, prange
 
 from .decoupling import thrust_and_attitude_sc
 from .differentiators import N_TD_PARAMS, TD_HAN, TD_ISTD, TD_SIGMOID, td_update
@@ -328,15 +327,11 @@ def _torque_flags(w, m):
 
 
 @njit(cache=True, error_model="numpy")
-def _cascade_block(
-    lo, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench, internals, w
-):
-    """Step vehicles ``lo`` .. ``lo + LANES - 1`` (those there are) through both loops, in
-    the rows ``w`` (ROWS * LANES)."""
+def _cascade_block(lo, kinds, tdp, esop, lawp, nom, tan_tilt, ref, meas, dt, wrench, w):
+    """Step vehicles ``lo`` .. ``lo + LANES - 1`` (those there are) through both loops: their
+    rows ``w`` (ROWS * LANES) hold their state and internals from step to step."""
     m = min(LANES, meas.shape[0] - lo)
     for i in range(m):
-        for k in range(STATE_SIZE):
-            w[_row(R_STATE + k, i)] = cstate[lo + i, k]
         for k in range(12):
             w[_row(R_MEAS + k, i)] = meas[lo + i, k]
         for k in range(4):
@@ -367,19 +362,16 @@ def _cascade_block(
         )  # fmt: skip
     _torque_flags(w, m)
     for i in range(m):
-        for k in range(STATE_SIZE):
-            cstate[lo + i, k] = w[_row(R_STATE + k, i)]
-        for k in range(N_INTERNALS):
-            internals[lo + i, k] = w[_row(R_INT + k, i)]
         for k in range(4):
             wrench[lo + i, k] = w[_row(U_PREV + k, i)]
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def cascade_batch(kinds, tdp, esop, lawp, nom, cstate, ref, meas, dt, wrench, internals, rows):
+def cascade_batch(kinds, tdp, esop, lawp, nom, rows, ref, meas, dt, wrench):
     """Step every vehicle's cascade by ``dt``: ``ref`` (N, 4) = (x, y, z, psi) desired,
-    ``meas`` (N, 12) the plant state; writes ``wrench`` (N, 4) and ``internals`` (N, K).
-    ``rows`` (threads, ROWS * LANES) holds the block each thread steps.
+    ``meas`` (N, 12) the plant state; writes ``wrench`` (N, 4). ``rows`` (blocks, ROWS *
+    LANES): each block's state, internals and scratch, vehicle ``i`` in lane ``i % LANES``
+    of block ``i // LANES``.
 
     One vehicle and N vehicles run the same blocks; from ``PARALLEL_MIN_BATCH`` vehicles
     on, the blocks are shared out among the threads.
@@ -390,15 +382,13 @@ def cascade_batch(kinds, tdp, esop, lawp, nom, cstate, ref, meas, dt, wrench, in
     if n < PARALLEL_MIN_BATCH:
         for b in range(blocks):
             _cascade_block(
-                b * LANES, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench,
-                internals, rows[0],
-            )  # fmt: skip
+                b * LANES, kinds, tdp, esop, lawp, nom, tan_tilt, ref, meas, dt, wrench, rows[b]
+            )
     else:
         for b in prange(blocks):
             _cascade_block(
-                b * LANES, kinds, tdp, esop, lawp, nom, tan_tilt, cstate, ref, meas, dt, wrench,
-                internals, rows[get_thread_id()],
-            )  # fmt: skip
+                b * LANES, kinds, tdp, esop, lawp, nom, tan_tilt, ref, meas, dt, wrench, rows[b]
+            )
 
 
 def _readable(value: np.ndarray, buffer: np.ndarray) -> np.ndarray:
@@ -438,12 +428,11 @@ class CascadeController:
         self.spec = spec
         self.batch = batch
         n = 1 if batch is None else batch
-        self._state = np.zeros((n, STATE_SIZE))
+        self._n = n
         self._ref = np.zeros((n, 4))
         self._meas = np.zeros((n, 12))
         self._wrench = np.zeros((n, 4))
-        self._internals = np.zeros((n, N_INTERNALS))
-        self._rows = np.empty((numba.config.NUMBA_NUM_THREADS, ROWS * LANES))
+        self._rows = np.zeros(((n + LANES - 1) // LANES, ROWS * LANES))
 
     def reset(
         self,
@@ -457,8 +446,7 @@ class CascadeController:
         ref = np.broadcast_to(np.asarray(reference, dtype=float), self._ref.shape)
         rate = np.zeros_like(ref) if reference_rate is None else reference_rate
         rate = np.broadcast_to(np.asarray(rate, dtype=float), self._ref.shape)
-        s = self._state
-        s[:] = 0.0
+        s = np.zeros((self._n, STATE_SIZE))
         if self.spec.td_from_reference:
             s[:, POS_TD : POS_TD + 6 : 2] = ref[:, :3]
             s[:, POS_TD + 1 : POS_TD + 6 : 2] = rate[:, :3]
@@ -473,7 +461,22 @@ class CascadeController:
             if self.spec.kinds[3 * loop + 1] == ESO_VARIABLE_GAIN:
                 s[:, base + 3 : base + 12 : 4] = max(self.spec.eso[loop, 3], self.spec.eso[loop, 4])
         s[:, U_PREV] = self.spec.nominal[N_MASS] * self.spec.nominal[N_G]
-        self._internals[:] = 0.0
+        self._rows[:] = 0.0
+        lanes = self._lanes(R_STATE, STATE_SIZE)
+        padded = np.zeros((lanes.shape[0] * LANES, STATE_SIZE))
+        padded[: self._n] = s
+        lanes[:] = padded.reshape(lanes.shape[0], LANES, STATE_SIZE).transpose(0, 2, 1)
+
+    def _lanes(self, first: int, count: int) -> np.ndarray:
+        """Rows ``first`` .. ``first + count - 1`` of every block: a (blocks, count, LANES) view."""
+        return self._rows.reshape(-1, ROWS, LANES)[:, first : first + count, :]
+
+    def _per_vehicle(self, first: int, count: int) -> np.ndarray:
+        """Those rows as (count,) for one vehicle (a view) or (N, count) for a batch (a copy)."""
+        lanes = self._lanes(first, count)
+        if self.batch is None:
+            return lanes[0, :, 0]
+        return lanes.transpose(0, 2, 1).reshape(-1, count)[: self._n]
 
     def step(self, reference: np.ndarray, state: np.ndarray, dt: float) -> np.ndarray:
         """One control step of ``dt`` seconds (> 0); returns the wrench (a view, copy to keep)."""
@@ -492,22 +495,21 @@ class CascadeController:
             sp.eso,
             sp.law,
             sp.nominal,
-            self._state,
+            self._rows,
             ref,
             meas,
             dt,
             self._wrench,
-            self._internals,
-            self._rows,
         )
         return self._wrench[0] if self.batch is None else self._wrench
 
     @property
     def internals(self) -> np.ndarray:
-        """Per-step internals, (K,) or (N, K); column names in ``INTERNALS``."""
-        return self._internals[0] if self.batch is None else self._internals
+        """Per-step internals, (K,) or (N, K) (a copy for a batch, taken when asked);
+        column names in ``INTERNALS``."""
+        return self._per_vehicle(R_INT, N_INTERNALS)
 
     @property
     def state(self) -> np.ndarray:
-        """The controller's state, (STATE_SIZE,) or (N, STATE_SIZE)."""
-        return self._state[0] if self.batch is None else self._state
+        """The controller's state, (STATE_SIZE,) or (N, STATE_SIZE) (a copy for a batch)."""
+        return self._per_vehicle(R_STATE, STATE_SIZE)
