@@ -81,7 +81,7 @@ def params_vector(vehicle: VehicleConfig, disturbance: DisturbanceConfig | None)
 PARALLEL_MIN_BATCH = 256
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def allocate(u_t, t_phi, t_theta, t_psi, p):
     """Rotor thrusts (N) for a wrench, Eq. 6 inverted and clipped to [min, max]."""
     h, q = p[P_HALF_INV_ARM], p[P_QUARTER_INV_YAW_RATIO]
@@ -98,7 +98,7 @@ def allocate(u_t, t_phi, t_theta, t_psi, p):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _rotor_wrench(f, p):
     """Thrust, torques (Eq. 6) and the gyroscopic rotor speed of the 4 rotor thrusts ``f``."""
     arm, inv_kappa = p[P_ARM], p[P_INV_KAPPA]
@@ -117,7 +117,7 @@ def _rotor_wrench(f, p):
     return u_t, t_phi, t_theta, t_psi, omega_r
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _derivative(s, trig, w, f, f_cmd, d, p):
     """d/dt of [state(12), rotor thrusts(4)]: ``s`` the 12 state values, ``trig`` the sines
     and cosines of its three angles (``_angle_trig``), ``f`` and ``f_cmd`` the 4 actual and
@@ -157,13 +157,13 @@ def _derivative(s, trig, w, f, f_cmd, d, p):
 SMALL_TURN = 0.02
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _angle_trig(s):
     """``(sf, cf, st, ct, sp, cp)``: sines and cosines of the state's three angles."""
     return np.sin(s[6]), np.cos(s[6]), np.sin(s[7]), np.cos(s[7]), np.sin(s[8]), np.cos(s[8])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _rotated(s, c, d):
     """``sin(a + d), cos(a + d)`` from ``s = sin a``, ``c = cos a`` for ``|d| <= SMALL_TURN``:
     angle addition with the Taylor series of ``sin d`` to d^7 and ``cos d`` to d^6."""
@@ -173,7 +173,7 @@ def _rotated(s, c, d):
     return s * cd + c * sd, c * cd - s * sd
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _turned(s, c, angle, d):
     """``sin, cos`` of ``angle = a + d`` given ``s = sin a``, ``c = cos a``: ``_rotated`` for
     ``|d| <= SMALL_TURN``, else from ``angle`` itself."""
@@ -182,7 +182,7 @@ def _turned(s, c, angle, d):
     return _rotated(s, c, d)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _stage_trig(s, trig0, k, h):
     """``_angle_trig`` of the stage state ``s = s0 + h k``, turned from ``trig0`` (that of
     ``s0``): the stages' angles differ from the step's start by a rate times at most ``dt``,
@@ -193,7 +193,7 @@ def _stage_trig(s, trig0, k, h):
     return sf, cf, st, ct, sp, cp
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _small_stage_trig(s, trig0, k, h):
     """``_stage_trig`` for stages whose angles all moved by at most SMALL_TURN (no libm call:
     the lanes' loop vectorises); ``_rk4`` reports when that did not hold."""
@@ -203,7 +203,7 @@ def _small_stage_trig(s, trig0, k, h):
     return sf, cf, st, ct, sp, cp
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _stage(s0, f0, k, h):
     """``(s0, f0) + h k``: the state (12) and rotor thrusts (4) at an RK4 stage."""
     return (
@@ -216,7 +216,7 @@ def _stage(s0, f0, k, h):
     )  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _disturbance(dist, r):
     return (dist[r, 0], dist[r, 1], dist[r, 2], dist[r, 3], dist[r, 4], dist[r, 5])
 
@@ -224,7 +224,7 @@ def _disturbance(dist, r):
 assert N_PARAMS == 26
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _params(p):
     """The parameter vector as a tuple (a value: an array passed to a compiled call is
     reference-counted, an atomic operation per call)."""
@@ -235,7 +235,7 @@ def _params(p):
     )  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _rk4(s0, f0, fc, trig0, d0, d1, d2, p, dt, stage_trig):
     """Classical RK4 from the state ``s0`` (12) and rotor thrusts ``f0`` (4) under the
     commanded thrusts ``fc``; ``trig0 = _angle_trig(s0)``, ``d0, d1, d2`` the disturbance at
@@ -288,7 +288,7 @@ def _rk4(s0, f0, fc, trig0, d0, d1, d2, p, dt, stage_trig):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _commanded(wrench, i, rotor, p):
     """The commanded rotor thrusts of vehicle ``i`` and its thrusts at the step's start
     (the commanded ones at once without motor lag)."""
@@ -298,7 +298,7 @@ def _commanded(wrench, i, rotor, p):
     return fc, (rotor[i, 0], rotor[i, 1], rotor[i, 2], rotor[i, 3])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _row_state(state, i):
     """Row ``i`` of ``state`` as a tuple of its 12 values."""
     return (
@@ -307,7 +307,7 @@ def _row_state(state, i):
     )  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _rk4_vehicle(i, state, rotor, wrench, d0, d1, d2, p, dt):
     """Advance vehicle ``i`` by ``dt`` (any rates): reads and writes row ``i`` only."""
     fc, f0 = _commanded(wrench, i, rotor, p)

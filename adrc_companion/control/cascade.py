@@ -136,7 +136,7 @@ def external_vertical(spec: CascadeSpec) -> CascadeSpec:
 #: CPUs. Every vehicle is computed alike either way (bit for bit).
 PARALLEL_MIN_BATCH = 256
 
-#: Vehicles stepped together: the kernel copies a block of them into rows, one row of
+#: Vehicles stepped together: the kernel keeps a block of them in rows, one row of
 #: ``LANES`` values per quantity, and runs each stage of the cascade as a loop along the
 #: rows, which the compiler vectorises across the vehicles.
 LANES = 64
@@ -157,12 +157,12 @@ ROWS = R_LIM + 3
 assert (N_TD_PARAMS, N_ESO_PARAMS, N_LAW_PARAMS) == (6, 9, 7)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _td_params(tdp, r):
     return (tdp[r, 0], tdp[r, 1], tdp[r, 2], tdp[r, 3], tdp[r, 4], tdp[r, 5])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _eso_params(esop, r):
     return (
         esop[r, 0], esop[r, 1], esop[r, 2], esop[r, 3], esop[r, 4], esop[r, 5], esop[r, 6],
@@ -170,7 +170,7 @@ def _eso_params(esop, r):
     )  # fmt: skip
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _law_params(lawp, r, j):
     return (
         lawp[r, j, 0], lawp[r, j, 1], lawp[r, j, 2], lawp[r, j, 3], lawp[r, j, 4],
@@ -178,12 +178,12 @@ def _law_params(lawp, r, j):
     )  # fmt: skip
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _row(r, i):
     return r * LANES + i
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _td_lanes(w, m, kind, p, x_row, v_row, out, dt):
     for i in range(m):
         x1, x2, acc = td_update(
@@ -210,7 +210,7 @@ def _td_stage(w, m, kind, p, x_row, v_row, out, dt):
         _td_lanes(w, m, TD_SIGMOID, p, x_row, v_row, out, dt)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _eso_lanes(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
     for i in range(m):
         z1, z2, z3, L = eso_update(
@@ -242,7 +242,7 @@ def _eso_stage(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
         _eso_lanes(w, m, ESO_FIXED_TIME, p, z_row, y_row, u_row, gain, out, dt)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _law_lanes(w, m, kind, p, eta_row, y_row, vel_row, use_meas, out, a_row, flag_row, scale, dt):
     inertia, limit = scale
     for i in range(m):
@@ -428,7 +428,6 @@ class CascadeController:
         self.spec = spec
         self.batch = batch
         n = 1 if batch is None else batch
-        self._n = n
         self._ref = np.zeros((n, 4))
         self._meas = np.zeros((n, 12))
         self._wrench = np.zeros((n, 4))
@@ -446,7 +445,7 @@ class CascadeController:
         ref = np.broadcast_to(np.asarray(reference, dtype=float), self._ref.shape)
         rate = np.zeros_like(ref) if reference_rate is None else reference_rate
         rate = np.broadcast_to(np.asarray(rate, dtype=float), self._ref.shape)
-        s = np.zeros((self._n, STATE_SIZE))
+        s = np.zeros((len(self._meas), STATE_SIZE))
         if self.spec.td_from_reference:
             s[:, POS_TD : POS_TD + 6 : 2] = ref[:, :3]
             s[:, POS_TD + 1 : POS_TD + 6 : 2] = rate[:, :3]
@@ -464,7 +463,7 @@ class CascadeController:
         self._rows[:] = 0.0
         lanes = self._lanes(R_STATE, STATE_SIZE)
         padded = np.zeros((lanes.shape[0] * LANES, STATE_SIZE))
-        padded[: self._n] = s
+        padded[: len(s)] = s
         lanes[:] = padded.reshape(lanes.shape[0], LANES, STATE_SIZE).transpose(0, 2, 1)
 
     def _lanes(self, first: int, count: int) -> np.ndarray:
@@ -476,7 +475,7 @@ class CascadeController:
         lanes = self._lanes(first, count)
         if self.batch is None:
             return lanes[0, :, 0]
-        return lanes.transpose(0, 2, 1).reshape(-1, count)[: self._n]
+        return lanes.transpose(0, 2, 1).reshape(-1, count)[: len(self._meas)]
 
     def step(self, reference: np.ndarray, state: np.ndarray, dt: float) -> np.ndarray:
         """One control step of ``dt`` seconds (> 0); returns the wrench (a view, copy to keep)."""

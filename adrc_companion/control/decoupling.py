@@ -47,7 +47,7 @@ def thrust_and_attitude(
     )
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def thrust_and_attitude_sc(
     vx: float,
     vy: float,

@@ -29,7 +29,7 @@ N_TD_PARAMS = 6
 ISTD_ATTRACTORS = ("sigmoid", "terminal")
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def td_acceleration(kind: int, p: np.ndarray, x1: float, x2: float, v: float) -> float:
     """``dx2/dt`` of the tracking differentiator ``kind`` with parameters ``p``."""
     e = x1 - v
@@ -47,7 +47,7 @@ def td_acceleration(kind: int, p: np.ndarray, x1: float, x2: float, v: float) ->
     return -r * r * (0.5 * mu0 * tanh(0.5 * mu1 * e) + 0.5 * mu2 * tanh(0.5 * mu3 * x2 / r))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def td_update(
     kind: int, p: np.ndarray, x1: float, x2: float, v: float, dt: float
 ) -> tuple[float, float, float]:

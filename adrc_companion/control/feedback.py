@@ -12,7 +12,7 @@ LAW_SUPER_TWISTING, LAW_PD = 0, 1
 N_LAW_PARAMS = 7
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def law_update(
     kind: int,
     p: np.ndarray,

@@ -3,17 +3,23 @@ them vectorisable.
 
 The cascade kernel steps a block of vehicles one quantity at a time, in loops that LLVM
 vectorises across the vehicles. A loop vectorises only if nothing in it is a call (libm's
-``pow``, ``exp``, ``sin``, ``atan2`` are calls) and nothing branches; so ``exp``, ``log``,
-``pow``, ``sin``/``cos``, ``atan2`` and ``tanh`` are written here as polynomial arithmetic
-after a Cody-Waite reduction, and every choice is a ``select``. Against glibc's libm
-(``tests/unit/test_lane_math.py``) ``exp`` and ``tanh`` are within 1 ulp, ``log``,
-``pow_abs``, ``sincos`` and ``atan2`` within 2, over the ranges the controller meets; ``exp``
+``pow``, ``exp``, ``sin``, ``atan2`` are calls) and nothing branches; so ``exp``, ``pow``
+(through a logarithm kept in two parts), ``sin``/``cos``, ``atan2`` and ``tanh`` are written
+here as polynomial arithmetic after a Cody-Waite reduction, and every choice is a
+``select``. Against glibc's libm (``tests/unit/test_lane_math.py``) ``exp`` and ``tanh`` are
+within 1 ulp, ``pow_abs``, ``sincos`` and ``atan2`` within 2, over the ranges the controller
+meets; ``exp``
 is clamped to ``[-708, 709]``, ``pow_abs`` is 0 below |x| = 1e-300 and ``sincos`` is meant
 for |x| < 1e6 rad. Where they differ from libm's last bit, so do the results.
 
 ``load``, ``store`` and ``select`` exist because numba's own forms defeat the vectoriser:
 ``a[k]`` checks for a negative ``k`` (a branch per access), ``x if c else y`` is lowered as
 branches, and ``math.sqrt`` may become a call to libm.
+
+Every function a loop calls (here and in the blocks) is compiled with ``forceinline=True``,
+which has LLVM inline it, so the loop holds no call. Numba's own ``inline="always"`` gives
+the same code but runs its front end again at every call site, nested: the cascade took
+55-100 s to compile with it, 14 s without.
 """
 
 from __future__ import annotations
@@ -93,7 +99,7 @@ _ROUND = 6755399441055744.0
 _SQRT2 = 1.4142135623730951
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _horner(coefficients, x):
     """The polynomial with ``coefficients`` (highest power first) at ``x``."""
     p = coefficients[0]
@@ -112,7 +118,7 @@ _SIN_TAYLOR = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(7, 0, -
 _COS_TAYLOR = tuple((-1) ** k / math.factorial(2 * k) for k in range(8, 0, -1))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def exp(x: float) -> float:
     """``e^x``: ``2^n e^r``, ``|r| <= ln2 / 2``, ``e^r`` by its Taylor series to ``r^13``."""
     x = min(max(x, -708.0), 709.0)
@@ -137,7 +143,7 @@ def _fma(typingctx, a, b, c):
     return types.float64(types.float64, types.float64, types.float64), codegen
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _log_parts(x: float) -> tuple[float, float, float]:
     """``(e, 2 s, tail)`` with ``ln x = e ln2 + 2 s + tail`` for a normal ``x > 0``:
     ``x = 2^e m``, ``m`` in ``[sqrt(1/2), sqrt(2))``, ``ln m = 2 atanh(s)``,
@@ -154,14 +160,7 @@ def _log_parts(x: float) -> tuple[float, float, float]:
     return e, 2.0 * s, 2.0 * s * z * p
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def log(x: float) -> float:
-    """``ln x`` for a normal ``x > 0``."""
-    e, s2, tail = _log_parts(x)
-    return e * _LN2_HI + (s2 + (tail + e * _LN2_LO))
-
-
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def pow_abs(x: float, a: float) -> float:
     """``|x|^a`` for ``a > 0`` (0 for ``|x| < 1e-300``): ``e^(a ln|x|)`` with ``ln|x|`` and
     its product by ``a`` carried in two parts (a single double would lose ``|a ln x|``
@@ -183,7 +182,7 @@ _PIO2_2 = 6.07710050630396597660e-11
 _PIO2_3 = 2.02226624879595063154e-21
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def sincos(x: float) -> tuple[float, float]:
     """``(sin x, cos x)``: ``x = q pi/2 + r``, ``|r| <= pi/4``, Taylor series to ``r^16``."""
     t = x * _TWO_OVER_PI + _ROUND
@@ -215,7 +214,7 @@ _ATAN_Q = (
 _PI_LO = 6.123233995736765886130e-17
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def atan2(y: float, x: float) -> float:
     """The angle of ``(x, y)`` in ``[-pi, pi]``: ``atan`` of the smaller over the larger of
     ``|x|, |y|`` (shifted by pi/4 above 0.66), then placed in its octant."""
@@ -242,7 +241,7 @@ _TANH_P = (-9.64399179425052238628e-1, -9.92877231001918586564e1, -1.61468768441
 _TANH_Q = (1.12811678491632931402e2, 2.23548839060100448583e3, 4.84406305325125486048e3)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def tanh(x: float) -> float:
     """``tanh x``: the rational form for ``|x| <= 0.625``, ``1 - 2 / (e^(2|x|) + 1)`` beyond."""
     z = abs(x)

@@ -15,13 +15,13 @@ from numba import njit
 from .lane_math import pow_abs, select, sqrt, tanh
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def sign(x: float) -> float:
     """sign(x) with sign(0) = 0 (Section 3.1)."""
     return select(x > 0.0, 1.0, select(x < 0.0, -1.0, 0.0))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def sig(x: float, a: float) -> float:
     """``sig^a(x) = sign(x) |x|^a``, written ``⌊x⌉^a`` in Eqs. 29, 50 and 63-64 (``a > 0``).
 
@@ -37,7 +37,7 @@ def zone_slope(a: float, delta: float) -> float:
     return delta ** (a - 1.0) if delta > 0.0 else 0.0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def fal(x: float, a: float, delta: float, slope: float) -> float:
     """``sig^a(x)`` with a linear zone: ``x delta^(a-1)`` for ``|x| < delta`` (Han's ``fal``).
 
@@ -51,7 +51,7 @@ def fal(x: float, a: float, delta: float, slope: float) -> float:
     return select(abs(x) < delta, x * slope, outside)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def isig(x: float) -> float:
     """Improved sigmoid ``2 / (1 + exp(-x)) - 1`` of Eq. 18, as ``tanh(x / 2)``.
 
@@ -62,7 +62,7 @@ def isig(x: float) -> float:
     return tanh(0.5 * x)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def sat(x: float, lo: float, hi: float) -> float:
     """Clamp ``x`` to ``[lo, hi]``."""
     return min(max(x, lo), hi)

@@ -25,7 +25,7 @@ N_ESO_PARAMS = 9
 GAIN_RULES = ("inside", "outside", "closed_form")
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def vgfeso_gain(p: np.ndarray, L: float, e: float, dt: float) -> float:
     """The adapted ``L`` after one step of the configured rule (Eq. 30 and the text after it)."""
     k, eps, rule, floor = p[1], p[2], p[5], p[4]
@@ -38,7 +38,7 @@ def vgfeso_gain(p: np.ndarray, L: float, e: float, dt: float) -> float:
     return max(select(rule == 0.0, inside, select(rule == 1.0, outside, closed_form)), floor)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def eso_update(
     kind: int,
     p: np.ndarray,

@@ -30,7 +30,7 @@ from ._channels import as_channels, shaped
 from .nonlinear import fal, zone_slope
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def super_twisting_update(
     p: np.ndarray,
     eta: float,

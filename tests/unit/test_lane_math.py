@@ -24,8 +24,6 @@ def _unary(kind, x, out):
     for i in range(x.shape[0]):
         if kind == 0:
             out[i] = lane_math.exp(x[i])
-        elif kind == 1:
-            out[i] = lane_math.log(x[i])
         elif kind == 2:
             out[i] = lane_math.sincos(x[i])[0]
         elif kind == 3:
@@ -58,12 +56,6 @@ def test_exp_within_one_ulp_and_clamped():
     assert ulps(unary(0, SPREAD), np.exp(SPREAD)) <= 1.0
     assert unary(0, np.array([0.0]))[0] == 1.0
     assert np.isfinite(unary(0, np.array([1e4]))[0])
-
-
-def test_log_within_two_ulps():
-    x = np.abs(SPREAD)
-    assert ulps(unary(1, x), np.log(x)) <= 2.0
-    assert unary(1, np.array([1.0]))[0] == 0.0
 
 
 def test_sin_and_cos_within_two_ulps_in_every_quadrant():
