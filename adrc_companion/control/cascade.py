@@ -154,7 +154,7 @@ ROWS = R_LIM + 3
 # The kernel hands the blocks their parameters as tuples (values, not arrays: an array
 # passed to a compiled call is reference-counted, and inside a loop those calls keep it
 # from vectorising).
-assert (N_TD_PARAMS, N_ESO_PARAMS, N_LAW_PARAMS) == (6, 9, 7)
+assert (N_TD_PARAMS, N_ESO_PARAMS, N_LAW_PARAMS) == (6, 10, 7)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
@@ -166,7 +166,7 @@ def _td_params(tdp, r):
 def _eso_params(esop, r):
     return (
         esop[r, 0], esop[r, 1], esop[r, 2], esop[r, 3], esop[r, 4], esop[r, 5], esop[r, 6],
-        esop[r, 7], esop[r, 8],
+        esop[r, 7], esop[r, 8], esop[r, 9],
     )  # fmt: skip
 
 

@@ -20,7 +20,7 @@ from .lane_math import pow_abs, select, sqrt
 from .nonlinear import fal, sig, sign, zone_slope
 
 ESO_LINEAR, ESO_FINITE_TIME, ESO_FIXED_TIME, ESO_VARIABLE_GAIN = 0, 1, 2, 3
-N_ESO_PARAMS = 9
+N_ESO_PARAMS = 10
 #: VGFESO adaptation rules (PAPER_NOTES 3), see ``VariableGainESO``.
 GAIN_RULES = ("inside", "outside", "closed_form")
 
@@ -33,8 +33,7 @@ def vgfeso_gain(p: np.ndarray, L: float, e: float, dt: float) -> float:
     step = L + dt * k * ae
     inside = select(ae <= eps, step, L)
     outside = select(ae > eps, step, L)
-    k_text = 2.0 * pow_abs(5.0 / ((p[0] + 1.0) * (eps * eps * eps)), 2.0 / 3.0)
-    closed_form = 0.5 * k_text * min(e * e, eps * eps)
+    closed_form = 0.5 * p[9] * min(e * e, eps * eps)
     return max(select(rule == 0.0, inside, select(rule == 1.0, outside, closed_form)), floor)
 
 
@@ -222,10 +221,12 @@ def vgfeso_params(
     lambda1: float, k: float, epsilon: float, L0: float, L_min: float, rule: str, zone: float
 ) -> np.ndarray:
     """The VGFESO's parameter vector (``VariableGainESO`` gives the defaults), with the linear
-    zone's two slopes."""
+    zone's two slopes and the ``closed_form`` rule's ``k'``: constants computed here once,
+    not in every vehicle's step."""
     return np.array(
         [
             lambda1, k, epsilon, L0, L_min, GAIN_RULES.index(rule), zone,
             zone_slope(lambda1, zone), zone_slope(2.0 * lambda1 - 1.0, zone),
+            2.0 * pow_abs(5.0 / ((lambda1 + 1.0) * (epsilon * epsilon * epsilon)), 2.0 / 3.0),
         ]
     )  # fmt: skip
