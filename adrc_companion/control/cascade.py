@@ -26,9 +26,9 @@ import numpy as np
 from numba import njit, prange
 
 from .decoupling import thrust_and_attitude_sc
-from .differentiators import N_TD_PARAMS, TD_HAN, TD_ISTD, TD_SIGMOID, td_update
+from .differentiators import N_TD_PARAMS, TD_HAN, TD_ISTD, TD_SIGMOID, td_tail_reach, td_update
 from .feedback import LAW_PD, LAW_SUPER_TWISTING, N_LAW_PARAMS, law_update
-from .lane_math import load, select, sincos, store
+from .lane_math import TANH_RATIONAL_MAX, load, select, sincos, store
 from .nonlinear import sat
 from .observers import (
     ESO_FINITE_TIME,
@@ -184,11 +184,25 @@ def _row(r, i):
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
-def _td_lanes(w, m, kind, p, x_row, v_row, out, dt):
+def _td_reach(w, m, kind, p, x_row, v_row):
+    reach = 0.0
+    for i in range(m):
+        reach = max(
+            reach,
+            td_tail_reach(
+                kind, p, load(w, _row(x_row, i)), load(w, _row(x_row + 1, i)),
+                load(w, _row(v_row, i)),
+            ),
+        )  # fmt: skip
+    return reach
+
+
+@njit(cache=True, forceinline=True, error_model="numpy")
+def _td_lanes(w, m, kind, p, x_row, v_row, out, dt, tails):
     for i in range(m):
         x1, x2, acc = td_update(
             kind, p, load(w, _row(x_row, i)), load(w, _row(x_row + 1, i)), load(w, _row(v_row, i)),
-            dt,
+            dt, tails,
         )  # fmt: skip
         store(w, _row(x_row, i), x1)
         store(w, _row(x_row + 1, i), x2)
@@ -201,22 +215,37 @@ def _td_lanes(w, m, kind, p, x_row, v_row, out, dt):
 def _td_stage(w, m, kind, p, x_row, v_row, out, dt):
     """One axis's TD for the block: state rows ``x_row``, ``x_row + 1``, input ``v_row``,
     internals (x1, x2, dx2/dt) at ``out``, ``out + 3``, ``out + 6``. A loop per kind, so
-    that in each the kind is a constant and the loop vectorises."""
+    that in each the kind is a constant and the loop vectorises. A block whose sigmoids all
+    stay in ``tanh``'s rational range (steady flight) runs without the ``exp`` of its tails:
+    the same values, bit for bit."""
     if kind == TD_ISTD:
-        _td_lanes(w, m, TD_ISTD, p, x_row, v_row, out, dt)
+        if _td_reach(w, m, TD_ISTD, p, x_row, v_row) > TANH_RATIONAL_MAX:
+            _td_lanes(w, m, TD_ISTD, p, x_row, v_row, out, dt, True)
+        else:
+            _td_lanes(w, m, TD_ISTD, p, x_row, v_row, out, dt, False)
     elif kind == TD_HAN:
-        _td_lanes(w, m, TD_HAN, p, x_row, v_row, out, dt)
+        _td_lanes(w, m, TD_HAN, p, x_row, v_row, out, dt, False)
+    elif _td_reach(w, m, TD_SIGMOID, p, x_row, v_row) > TANH_RATIONAL_MAX:
+        _td_lanes(w, m, TD_SIGMOID, p, x_row, v_row, out, dt, True)
     else:
-        _td_lanes(w, m, TD_SIGMOID, p, x_row, v_row, out, dt)
+        _td_lanes(w, m, TD_SIGMOID, p, x_row, v_row, out, dt, False)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
-def _eso_lanes(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
+def _eso_reach(w, m, z_row, y_row):
+    reach = 0.0
+    for i in range(m):
+        reach = max(reach, abs(load(w, _row(z_row, i)) - load(w, _row(y_row, i))))
+    return reach
+
+
+@njit(cache=True, forceinline=True, error_model="numpy")
+def _eso_lanes(w, m, kind, p, z_row, y_row, u_row, gain, out, dt, tails):
     for i in range(m):
         z1, z2, z3, L = eso_update(
             kind, p, load(w, _row(z_row, i)), load(w, _row(z_row + 1, i)),
             load(w, _row(z_row + 2, i)), load(w, _row(z_row + 3, i)), load(w, _row(y_row, i)),
-            load(w, _row(u_row, i)) / gain, dt,
+            load(w, _row(u_row, i)) / gain, dt, tails,
         )  # fmt: skip
         store(w, _row(z_row, i), z1)
         store(w, _row(z_row + 1, i), z2)
@@ -231,15 +260,20 @@ def _eso_lanes(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
 @njit(cache=True, error_model="numpy")
 def _eso_stage(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
     """One axis's ESO: state rows ``z_row`` .. ``z_row + 3``, measurement ``y_row``, known
-    input ``u_row / gain``; internals (z1, z2, z3, L) at ``out + 9`` .. ``out + 18``."""
+    input ``u_row / gain``; internals (z1, z2, z3, L) at ``out + 9`` .. ``out + 18``. A
+    VGFESO block whose errors are all inside the linear zone runs without the powers
+    outside it: the same values, bit for bit."""
     if kind == ESO_VARIABLE_GAIN:
-        _eso_lanes(w, m, ESO_VARIABLE_GAIN, p, z_row, y_row, u_row, gain, out, dt)
+        if _eso_reach(w, m, z_row, y_row) < p[6]:
+            _eso_lanes(w, m, ESO_VARIABLE_GAIN, p, z_row, y_row, u_row, gain, out, dt, False)
+        else:
+            _eso_lanes(w, m, ESO_VARIABLE_GAIN, p, z_row, y_row, u_row, gain, out, dt, True)
     elif kind == ESO_LINEAR:
-        _eso_lanes(w, m, ESO_LINEAR, p, z_row, y_row, u_row, gain, out, dt)
+        _eso_lanes(w, m, ESO_LINEAR, p, z_row, y_row, u_row, gain, out, dt, True)
     elif kind == ESO_FINITE_TIME:
-        _eso_lanes(w, m, ESO_FINITE_TIME, p, z_row, y_row, u_row, gain, out, dt)
+        _eso_lanes(w, m, ESO_FINITE_TIME, p, z_row, y_row, u_row, gain, out, dt, True)
     else:
-        _eso_lanes(w, m, ESO_FIXED_TIME, p, z_row, y_row, u_row, gain, out, dt)
+        _eso_lanes(w, m, ESO_FIXED_TIME, p, z_row, y_row, u_row, gain, out, dt, True)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")

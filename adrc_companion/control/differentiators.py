@@ -21,7 +21,7 @@ from numba import njit
 
 from ._channels import as_channels, shaped
 from .lane_math import pow_abs, select
-from .nonlinear import isig, sign, tanh
+from .nonlinear import isig, isig_reach, sign, tanh
 
 TD_HAN, TD_SIGMOID, TD_ISTD = 0, 1, 2
 N_TD_PARAMS = 6
@@ -30,29 +30,55 @@ ISTD_ATTRACTORS = ("sigmoid", "terminal")
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
-def td_acceleration(kind: int, p: np.ndarray, x1: float, x2: float, v: float) -> float:
-    """``dx2/dt`` of the tracking differentiator ``kind`` with parameters ``p``."""
+def _sigmoid_arguments(kind: int, p: np.ndarray, x1: float, x2: float, v: float):
+    """The error and the arguments of the kind's two sigmoids (``isig`` for the ISTD,
+    ``tanh`` for the sigmoid TD; zeros for Han's, which has none)."""
     e = x1 - v
     r = p[0]
     if kind == TD_ISTD:
-        alpha, beta, gamma, sigma = p[1], p[2], p[3], p[4]
+        return e, p[2] * e, x2 / r
+    if kind == TD_HAN:
+        return e, 0.0, 0.0
+    return e, 0.5 * p[2] * e, 0.5 * p[4] * x2 / r
+
+
+@njit(cache=True, forceinline=True, error_model="numpy")
+def td_tail_reach(kind: int, p: np.ndarray, x1: float, x2: float, v: float) -> float:
+    """The largest ``tanh`` argument ``td_acceleration`` meets at this state: above
+    ``TANH_RATIONAL_MAX`` it needs ``tanh``'s tails (``tails=True``)."""
+    _, a, b = _sigmoid_arguments(kind, p, x1, x2, v)
+    if kind == TD_ISTD:
+        return max(isig_reach(a), isig_reach(b))
+    return max(abs(a), abs(b))
+
+
+@njit(cache=True, forceinline=True, error_model="numpy")
+def td_acceleration(
+    kind: int, p: np.ndarray, x1: float, x2: float, v: float, tails: bool = True
+) -> float:
+    """``dx2/dt`` of the tracking differentiator ``kind`` with parameters ``p``; ``tails``
+    as in ``lane_math.tanh`` (``False`` only where ``td_tail_reach`` is within range)."""
+    e, a, b = _sigmoid_arguments(kind, p, x1, x2, v)
+    r = p[0]
+    if kind == TD_ISTD:
+        alpha, gamma, sigma = p[1], p[3], p[4]
         power = pow_abs(e, sigma)
-        sigmoid = alpha * power * isig(beta * e)
+        sigmoid = alpha * power * isig(a, tails)
         terminal = alpha * select(e == 0.0, 0.0, math.copysign(power, e))
         pull = select(p[5] == 0.0, sigmoid, terminal)
-        return -r * r * (pull + gamma * isig(x2 / r))
+        return -r * r * (pull + gamma * isig(b, tails))
     if kind == TD_HAN:
         return -r * sign(e + x2 * abs(x2) / (2.0 * r))
-    mu0, mu1, mu2, mu3 = p[1], p[2], p[3], p[4]
-    return -r * r * (0.5 * mu0 * tanh(0.5 * mu1 * e) + 0.5 * mu2 * tanh(0.5 * mu3 * x2 / r))
+    mu0, mu2 = p[1], p[3]
+    return -r * r * (0.5 * mu0 * tanh(a, tails) + 0.5 * mu2 * tanh(b, tails))
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
 def td_update(
-    kind: int, p: np.ndarray, x1: float, x2: float, v: float, dt: float
+    kind: int, p: np.ndarray, x1: float, x2: float, v: float, dt: float, tails: bool = True
 ) -> tuple[float, float, float]:
     """One Euler step of the TD at ``(x1, x2)`` towards ``v``: the new ``(x1, x2)`` and dx2/dt."""
-    acc = td_acceleration(kind, p, x1, x2, v)
+    acc = td_acceleration(kind, p, x1, x2, v, tails)
     return x1 + dt * x2, x2 + dt * acc, acc
 
 

@@ -12,6 +12,10 @@ meets; ``exp``
 is clamped to ``[-708, 709]``, ``pow_abs`` is 0 below |x| = 1e-300 and ``sincos`` is meant
 for |x| < 1e6 rad. Where they differ from libm's last bit, so do the results.
 
+Some take a ``tails`` flag that leaves out a part only some arguments need (``tanh``'s
+``exp`` beyond its rational range): every call passes a constant, so that choice is made
+when the loop is compiled, not in it.
+
 ``load``, ``store`` and ``select`` exist because numba's own forms defeat the vectoriser:
 ``a[k]`` checks for a negative ``k`` (a branch per access), ``x if c else y`` is lowered as
 branches, and ``math.sqrt`` may become a call to libm.
@@ -241,13 +245,21 @@ _TANH_P = (-9.64399179425052238628e-1, -9.92877231001918586564e1, -1.61468768441
 _TANH_Q = (1.12811678491632931402e2, 2.23548839060100448583e3, 4.84406305325125486048e3)
 
 
+#: Where ``tanh``'s rational form ends and its ``exp`` form begins.
+TANH_RATIONAL_MAX = 0.625
+
+
 @njit(cache=True, forceinline=True, error_model="numpy")
-def tanh(x: float) -> float:
-    """``tanh x``: the rational form for ``|x| <= 0.625``, ``1 - 2 / (e^(2|x|) + 1)`` beyond."""
+def tanh(x: float, tails: bool = True) -> float:
+    """``tanh x``: the rational form for ``|x| <= TANH_RATIONAL_MAX``, ``1 - 2 / (e^(2|x|) + 1)``
+    beyond. ``tails=False`` (a constant) leaves the ``exp`` form out, for a caller that knows
+    every ``|x|`` is within the rational range: the same value there, and no ``exp``."""
     z = abs(x)
     s = x * x
     p = (_TANH_P[0] * s + _TANH_P[1]) * s + _TANH_P[2]
     q = ((s + _TANH_Q[0]) * s + _TANH_Q[1]) * s + _TANH_Q[2]
     small = x + x * s * (p / q)
+    if not tails:
+        return small
     large = math.copysign(1.0 - 2.0 / (exp(2.0 * z) + 1.0), x)
-    return select(z <= 0.625, small, large)
+    return select(z <= TANH_RATIONAL_MAX, small, large)

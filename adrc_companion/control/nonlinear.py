@@ -38,28 +38,39 @@ def zone_slope(a: float, delta: float) -> float:
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
-def fal(x: float, a: float, delta: float, slope: float) -> float:
+def fal(x: float, a: float, delta: float, slope: float, tails: bool = True) -> float:
     """``sig^a(x)`` with a linear zone: ``x delta^(a-1)`` for ``|x| < delta`` (Han's ``fal``).
 
     ``slope`` is ``zone_slope(a, delta)``, computed once with the parameters rather than a
     ``pow`` per call. Continuous at ``|x| = delta``; ``delta = 0`` is ``sig^a`` itself. For
     ``a < 1`` the slope of ``sig^a`` is unbounded at zero; the zone bounds it, which is what
     keeps a sampled or lagged loop around it from cycling (docs/paper-notes.md, point 5).
-    ``a = 0`` gives ``sign`` with a saturated ramp, ``sat(x / delta)``.
+    ``a = 0`` gives ``sign`` with a saturated ramp, ``sat(x / delta)``. ``tails=False`` (a
+    constant) leaves the power out, for a caller that knows ``|x| < delta``.
     """
+    inside = x * slope
+    if not tails:
+        return inside
     outside = select(a == 0.0, sign(x), sig(x, a))
-    return select(abs(x) < delta, x * slope, outside)
+    return select(abs(x) < delta, inside, outside)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
-def isig(x: float) -> float:
+def isig(x: float, tails: bool = True) -> float:
     """Improved sigmoid ``2 / (1 + exp(-x)) - 1`` of Eq. 18, as ``tanh(x / 2)``.
 
     The two are equal; the tanh form keeps its relative accuracy near zero, where the
     printed form loses it to cancellation. Near zero ``isig(x) ≈ x / 2`` (Eq. 21 drops
-    the factor 1/2).
+    the factor 1/2). ``tails`` as in ``tanh``; ``isig_reach`` tells when it matters.
     """
-    return tanh(0.5 * x)
+    return tanh(0.5 * x, tails)
+
+
+@njit(cache=True, forceinline=True, error_model="numpy")
+def isig_reach(x: float) -> float:
+    """How far ``isig(x)``'s ``tanh`` argument is from zero: ``isig`` needs its tails where
+    this exceeds ``TANH_RATIONAL_MAX``."""
+    return abs(0.5 * x)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")

@@ -48,8 +48,11 @@ def eso_update(
     y: float,
     bu: float,
     dt: float,
+    tails: bool = True,
 ) -> tuple[float, float, float, float]:
-    """One Euler step of the observer at ``(z1, z2, z3, L)``; returns the new state."""
+    """One Euler step of the observer at ``(z1, z2, z3, L)``; returns the new state.
+    ``tails=False`` (a constant) is for a VGFESO whose error is inside its linear zone
+    (``|z1 - y| < linear_zone``): there it needs none of its powers."""
     e = z1 - y
     if kind == ESO_LINEAR:
         c1, c2, c3 = p[0] * e, p[1] * e, p[2] * e
@@ -66,10 +69,10 @@ def eso_update(
     else:
         L = vgfeso_gain(p, L, e, dt)
         lam1, zone = p[0], p[6]
-        s1 = fal(e, lam1, zone, p[7])
+        s1 = fal(e, lam1, zone, p[7], tails)
         c1 = sqrt(L) * s1
         c2 = 0.5 * L * s1
-        c3 = L * fal(e, 2.0 * lam1 - 1.0, zone, p[8])
+        c3 = L * fal(e, 2.0 * lam1 - 1.0, zone, p[8], tails)
     return z1 + dt * (z2 - c1), z2 + dt * (z3 - c2 + bu), z3 - dt * c3, L
 
 

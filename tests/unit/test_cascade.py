@@ -18,13 +18,17 @@ import pytest
 from adrc_companion.config import load_config
 from adrc_companion.control.baselines import CONTROLLERS
 from adrc_companion.control.cascade import (
+    ATT_TD,
     COLUMN,
     INTERNALS,
     N_INTERNALS,
     PARALLEL_MIN_BATCH,
+    POS_ESO,
     CascadeController,
     external_vertical,
 )
+from adrc_companion.control.differentiators import TD_ISTD, td_tail_reach
+from adrc_companion.control.lane_math import TANH_RATIONAL_MAX
 from sitl_mock.plant import QuadrotorPlant
 
 DT = 1e-3
@@ -80,6 +84,48 @@ def test_a_batch_on_all_threads_keeps_each_vehicle_its_own():
     for i in np.linspace(0, n - 1, 9).astype(int):
         _, single, _ = fly("Proposed", steps, start=starts[i])
         np.testing.assert_array_equal(states[:, i], single)
+
+
+def _reaches(ctrl, before, meas):
+    """What decides a block's path this step, for one vehicle: the largest ``tanh`` argument
+    of its attitude TDs and the largest position-ESO error (state before the step)."""
+    att = ctrl.spec.td[1]
+    cmd = ctrl.internals[[COLUMN[f"cmd_{a}"] for a in ("phi", "theta", "psi")]]
+    td = max(
+        td_tail_reach(TD_ISTD, att, before[ATT_TD + 2 * j], before[ATT_TD + 2 * j + 1], cmd[j])
+        for j in range(3)
+    )
+    eso = max(abs(before[POS_ESO + 4 * j] - meas[j]) for j in range(3))
+    return td, eso
+
+
+def test_a_block_of_steady_and_far_vehicles_gives_each_its_own_trajectory():
+    """A block computes the TDs' ``tanh`` tails and the VGFESOs' powers outside their zone
+    only when one of its vehicles needs them; each vehicle's result is still its own, bit
+    for bit. Half a block hovers on the point and half starts 1 m off: the far ones need
+    the tails, while a near one alone (a block of one) takes the short path."""
+    n, steps = 64, 300
+    starts = np.tile(START, (n, 1))
+    starts[n // 2 :, 0] += 1.0
+    _, states, _ = fly("Proposed", steps, batch=n, start=starts)
+    zone = CFG.observers.vgfeso.linear_zone
+    for i, far in ((0, False), (n - 1, True)):
+        ctrl = CascadeController(CONTROLLERS["Proposed"](CFG))
+        plant = QuadrotorPlant(CFG.vehicle, CFG.disturbance)
+        plant.reset(starts[i])
+        ctrl.reset(plant.state, REF)
+        td_reach, eso_reach = [], []
+        for k in range(steps):
+            before, meas = ctrl.state.copy(), plant.state.copy()
+            wrench = ctrl.step(REF, meas, DT)
+            td, eso = _reaches(ctrl, before, meas)
+            td_reach.append(td)
+            eso_reach.append(eso)
+            np.testing.assert_array_equal(plant.step(wrench, k * DT, DT), states[k, i])
+        if far:
+            assert max(td_reach) > TANH_RATIONAL_MAX
+        else:
+            assert max(td_reach) <= TANH_RATIONAL_MAX and min(eso_reach) < zone
 
 
 @pytest.mark.parametrize("name", ["Proposed", "ADRC"])
