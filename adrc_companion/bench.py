@@ -25,16 +25,26 @@ SPLIT_BATCH = 100
 
 
 def steps_per_second(
-    cfg: Config, batch: int | None, seconds: float, split: list | None = None
+    cfg: Config,
+    batch: int | None,
+    seconds: float,
+    split: list | None = None,
+    spread: float = 0.0,
 ) -> float:
     """Closed-loop steps (controller + plant, 1 ms) per second of wall time, tracking the
-    Table 4 helix (from its start, Eqs. 65-66 disturbances on; every vehicle alike).
+    Table 4 helix (from its start, Eqs. 65-66 disturbances on). Every vehicle starts alike,
+    or with ``spread`` each of a batch's 12 states offset by its own normal draw of that
+    standard deviation (m, m/s, rad, rad/s; seeded): the kernel leaves out what none of a
+    block's vehicles needs, which vehicles alike need together least often.
     With ``split``, each step's (controller, plant) seconds are appended to it."""
     n = 1 if batch is None else batch
     yaw = cfg.experiments.tracking.yaw
     ctrl = CascadeController(CONTROLLERS["Proposed"](cfg), batch)
     plant = QuadrotorPlant(cfg.vehicle, cfg.disturbance, batch)
-    plant.reset(initial_state(cfg))
+    start = initial_state(cfg)
+    if batch is not None and spread > 0.0:
+        start = start + np.random.default_rng(0).normal(0.0, spread, (n, 12))
+    plant.reset(start)
     ref, rate = helix(0.0, yaw)
     ctrl.reset(plant.state, ref, rate)
     chunk = np.arange(CHUNK) * DT
@@ -60,7 +70,7 @@ def steps_per_second(
             return (steps - 1) / elapsed
 
 
-def run_bench(cfg: Config, seconds: float = 1.0, repeat: int = 3) -> dict:
+def run_bench(cfg: Config, seconds: float = 1.0, repeat: int = 3, spread: float = 0.0) -> dict:
     """Every figure measured ``repeat`` times, the repeats interleaved (one pass over all
     figures, then the next). The headline figures are the best run of each, as ``timeit``
     reports: other processes only ever slow a run down. All runs are in ``runs``."""
@@ -72,7 +82,7 @@ def run_bench(cfg: Config, seconds: float = 1.0, repeat: int = 3) -> dict:
     for _ in range(repeat):
         singles.append(1e6 / steps_per_second(cfg, None, seconds))
         for n in BATCHES:
-            rate = steps_per_second(cfg, n, seconds, split if n == SPLIT_BATCH else None)
+            rate = steps_per_second(cfg, n, seconds, split if n == SPLIT_BATCH else None, spread)
             batches[n].append(rate * n)
     controller, plant = np.median(np.array(split), axis=0) / SPLIT_BATCH * 1e9
     best = min(singles)
@@ -81,6 +91,7 @@ def run_bench(cfg: Config, seconds: float = 1.0, repeat: int = 3) -> dict:
         "realtime_factor": DT * 1e6 / best,
         "batch_vehicle_steps_per_s": {n: max(runs) for n, runs in batches.items()},
         "repeat": repeat,
+        "spread": spread,
         "runs": {"single_us_per_step": singles, "batch_vehicle_steps_per_s": batches},
         "split_ns_per_vehicle_step": {
             "batch": SPLIT_BATCH,
@@ -99,7 +110,8 @@ def format_bench(result: dict) -> str:
     runs = result["runs"]
     single = runs["single_us_per_step"]
     lines = [
-        f"best of {result['repeat']} runs (median, range):",
+        f"best of {result['repeat']} runs (median, range)"
+        + (f"; batches started with spread {result['spread']:g}:" if result["spread"] else ":"),
         f"single vehicle: {result['single_us_per_step']:.1f} us per 1 ms step "
         f"({result['realtime_factor']:.0f}x real time; median {np.median(single):.1f}, "
         f"{min(single):.1f}-{max(single):.1f} us)",

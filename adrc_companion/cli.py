@@ -26,6 +26,13 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _non_negative_float(text: str) -> float:
+    value = float(text)
+    if not value >= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="adrc-companion",
@@ -61,7 +68,8 @@ def _parser() -> argparse.ArgumentParser:
         "bench",
         help="time the Proposed pipeline + plant, single and batched",
         epilog="examples:\n  adrc-companion bench\n"
-        "  adrc-companion bench --json --repeat 5 > bench.json",
+        "  adrc-companion bench --json --repeat 5 > bench.json\n"
+        "  adrc-companion bench --spread 0.05   # batches of vehicles started apart",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_config_arguments(b)
@@ -72,6 +80,13 @@ def _parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=3,
         help="runs of each measurement; the best is reported, all are in the JSON (default 3)",
+    )
+    b.add_argument(
+        "--spread",
+        type=_non_negative_float,
+        default=0.0,
+        help="start each batch vehicle's states off by normal draws of this standard "
+        "deviation (m, m/s, rad, rad/s; default 0: all alike)",
     )
     from .runtime.commands import add_parsers
 
@@ -106,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from .bench import format_bench, run_bench
 
-    result = run_bench(cfg, args.seconds, args.repeat)
+    result = run_bench(cfg, args.seconds, args.repeat, args.spread)
     print(json.dumps(result, indent=2) if args.json else format_bench(result))
     return 0
 

@@ -1,7 +1,7 @@
 """The batch benchmark repeated over time: how its figure moves with the machine's load.
 
 Run: ``python benchmarks/batch_speed_over_time.py [--minutes 30] [--interval 60]
-[--batch 10000] [--seconds 1.5] [--target 3e6] [--json]``.
+[--batch 10000] [--seconds 1.5] [--target 3e6] [--spread 0] [--json]``.
 Every ``--interval`` seconds, one run of ``adrc-companion bench``'s batch measurement
 (Proposed pipeline + plant, Table 4 helix, 1 ms steps) for ``--batch`` vehicles, with the
 1-minute load average and the CPU time the hypervisor took meanwhile (``steal``, as a
@@ -27,10 +27,10 @@ from adrc_companion.bench import steps_per_second
 from adrc_companion.config import Config, load_config
 
 
-def one_run(cfg: Config, batch: int, seconds: float) -> dict:
+def one_run(cfg: Config, batch: int, seconds: float, spread: float = 0.0) -> dict:
     """One batch measurement, with the load average and the steal share during it."""
     t0, s0 = time.monotonic(), steal_s()
-    rate = steps_per_second(cfg, batch, seconds) * batch
+    rate = steps_per_second(cfg, batch, seconds, spread=spread) * batch
     wall = time.monotonic() - t0
     return {
         "utc": time.strftime("%H:%M:%S", time.gmtime()),
@@ -51,13 +51,16 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=10000, help="vehicles in the batch")
     ap.add_argument("--seconds", type=float, default=1.5, help="length of one run (s)")
     ap.add_argument("--target", type=float, default=3e6, help="vehicle-steps/s to count runs by")
+    ap.add_argument(
+        "--spread", type=float, default=0.0, help="as adrc-companion bench --spread (default 0)"
+    )
     ap.add_argument("--json", action="store_true", help="write the runs and summary as JSON")
     args = ap.parse_args()
     cfg = load_config()
     runs, end = [], time.monotonic() + 60.0 * args.minutes
     while not runs or time.monotonic() < end:
         start = time.monotonic()
-        runs.append(one_run(cfg, args.batch, args.seconds))
+        runs.append(one_run(cfg, args.batch, args.seconds, args.spread))
         r = runs[-1]
         print(
             f"{r['utc']}  {r['vehicle_steps_per_s'] / 1e6:5.2f} M vehicle-steps/s  "
@@ -70,6 +73,7 @@ def main() -> None:
     rates = [r["vehicle_steps_per_s"] for r in runs]
     summary = {
         "batch": args.batch,
+        "spread": args.spread,
         "runs": len(runs),
         "median": statistics.median(rates),
         "min": min(rates),

@@ -79,10 +79,12 @@ def test_bench_json_has_the_documented_figures() -> None:
     """``bench --json`` (short measurements): one JSON object on stdout with the single-vehicle
     and batch figures the docs quote, each the best of its ``--repeat`` runs, and every run;
     no figure is asserted (a benchmark, not a test)."""
-    proc = run_cli("bench", "--json", "--seconds", "0.05", "--repeat", "2", timeout=300)
+    proc = run_cli(
+        "bench", "--json", "--seconds", "0.05", "--repeat", "2", "--spread", "0.05", timeout=300
+    )
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
-    assert result["repeat"] == 2
+    assert result["repeat"] == 2 and result["spread"] == 0.05
     runs = result["runs"]
     assert len(runs["single_us_per_step"]) == 2
     assert result["single_us_per_step"] == min(runs["single_us_per_step"]) > 0.0
@@ -95,10 +97,13 @@ def test_bench_json_has_the_documented_figures() -> None:
     assert split["batch"] == 100 and split["controller"] > 0.0 and split["plant"] > 0.0
 
 
-def test_bench_rejects_a_repeat_below_one() -> None:
+def test_bench_rejects_a_repeat_below_one_and_a_negative_spread() -> None:
     proc = run_cli("bench", "--repeat", "0", timeout=60)
     assert proc.returncode == 2
     assert "--repeat: must be at least 1" in proc.stderr
+    proc = run_cli("bench", "--spread", "-1", timeout=60)
+    assert proc.returncode == 2
+    assert "--spread: must be a number >= 0, got -1" in proc.stderr
 
 
 def test_batch_speed_over_time_reports_its_runs_and_their_summary() -> None:
