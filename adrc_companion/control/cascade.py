@@ -36,6 +36,7 @@ from .observers import (
     ESO_LINEAR,
     ESO_VARIABLE_GAIN,
     N_ESO_PARAMS,
+    eso_needs_tails,
     eso_update,
 )
 
@@ -211,6 +212,14 @@ def _td_lanes(w, m, kind, p, x_row, v_row, out, dt, tails):
         store(w, _row(out + 6, i), acc)
 
 
+@njit(cache=True, forceinline=True, error_model="numpy")
+def _td_block(w, m, kind, p, x_row, v_row, out, dt):
+    if _td_reach(w, m, kind, p, x_row, v_row) > TANH_RATIONAL_MAX:
+        _td_lanes(w, m, kind, p, x_row, v_row, out, dt, True)
+    else:
+        _td_lanes(w, m, kind, p, x_row, v_row, out, dt, False)
+
+
 @njit(cache=True, error_model="numpy")
 def _td_stage(w, m, kind, p, x_row, v_row, out, dt):
     """One axis's TD for the block: state rows ``x_row``, ``x_row + 1``, input ``v_row``,
@@ -219,16 +228,11 @@ def _td_stage(w, m, kind, p, x_row, v_row, out, dt):
     stay in ``tanh``'s rational range (steady flight) runs without the ``exp`` of its tails:
     the same values, bit for bit."""
     if kind == TD_ISTD:
-        if _td_reach(w, m, TD_ISTD, p, x_row, v_row) > TANH_RATIONAL_MAX:
-            _td_lanes(w, m, TD_ISTD, p, x_row, v_row, out, dt, True)
-        else:
-            _td_lanes(w, m, TD_ISTD, p, x_row, v_row, out, dt, False)
-    elif kind == TD_HAN:
+        _td_block(w, m, TD_ISTD, p, x_row, v_row, out, dt)
+    elif kind == TD_HAN:  # no sigmoid, no tails
         _td_lanes(w, m, TD_HAN, p, x_row, v_row, out, dt, False)
-    elif _td_reach(w, m, TD_SIGMOID, p, x_row, v_row) > TANH_RATIONAL_MAX:
-        _td_lanes(w, m, TD_SIGMOID, p, x_row, v_row, out, dt, True)
     else:
-        _td_lanes(w, m, TD_SIGMOID, p, x_row, v_row, out, dt, False)
+        _td_block(w, m, TD_SIGMOID, p, x_row, v_row, out, dt)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
@@ -257,6 +261,14 @@ def _eso_lanes(w, m, kind, p, z_row, y_row, u_row, gain, out, dt, tails):
         store(w, _row(out + 18, i), L)
 
 
+@njit(cache=True, forceinline=True, error_model="numpy")
+def _eso_block(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
+    if eso_needs_tails(kind, p, _eso_reach(w, m, z_row, y_row)):
+        _eso_lanes(w, m, kind, p, z_row, y_row, u_row, gain, out, dt, True)
+    else:
+        _eso_lanes(w, m, kind, p, z_row, y_row, u_row, gain, out, dt, False)
+
+
 @njit(cache=True, error_model="numpy")
 def _eso_stage(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
     """One axis's ESO: state rows ``z_row`` .. ``z_row + 3``, measurement ``y_row``, known
@@ -264,11 +276,8 @@ def _eso_stage(w, m, kind, p, z_row, y_row, u_row, gain, out, dt):
     VGFESO block whose errors are all inside the linear zone runs without the powers
     outside it: the same values, bit for bit."""
     if kind == ESO_VARIABLE_GAIN:
-        if _eso_reach(w, m, z_row, y_row) < p[6]:
-            _eso_lanes(w, m, ESO_VARIABLE_GAIN, p, z_row, y_row, u_row, gain, out, dt, False)
-        else:
-            _eso_lanes(w, m, ESO_VARIABLE_GAIN, p, z_row, y_row, u_row, gain, out, dt, True)
-    elif kind == ESO_LINEAR:
+        _eso_block(w, m, ESO_VARIABLE_GAIN, p, z_row, y_row, u_row, gain, out, dt)
+    elif kind == ESO_LINEAR:  # the kinds whose powers (if any) have no zone: always tails
         _eso_lanes(w, m, ESO_LINEAR, p, z_row, y_row, u_row, gain, out, dt, True)
     elif kind == ESO_FINITE_TIME:
         _eso_lanes(w, m, ESO_FINITE_TIME, p, z_row, y_row, u_row, gain, out, dt, True)

@@ -38,6 +38,13 @@ def vgfeso_gain(p: np.ndarray, L: float, e: float, dt: float) -> float:
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
+def eso_needs_tails(kind: int, p: np.ndarray, reach: float) -> bool:
+    """Whether observers whose largest error ``|z1 - y|`` is ``reach`` need ``eso_update``'s
+    ``tails``: all but a VGFESO with every error inside its linear zone."""
+    return kind != ESO_VARIABLE_GAIN or not reach < p[6]
+
+
+@njit(cache=True, forceinline=True, error_model="numpy")
 def eso_update(
     kind: int,
     p: np.ndarray,
