@@ -34,6 +34,12 @@ def flip(v: np.ndarray) -> np.ndarray:
     return np.asarray(v, dtype=float) * FLIP
 
 
+def nearest_branch(angle: float, near: float) -> float:
+    """``angle + 2 pi k`` (rad) closest to ``near``: a yaw made continuous with another
+    (``angle`` itself, bit for bit, when it already is)."""
+    return angle + math.tau * round((near - angle) / math.tau)
+
+
 def quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """Unit quaternion ``[w, x, y, z]`` of Z-Y-X Euler angles (rad)."""
     hr, hp, hy = 0.5 * roll, 0.5 * pitch, 0.5 * yaw

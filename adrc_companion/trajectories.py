@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from .frames import nearest_branch
+
 
 def helix(t: float | np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 66's helix and Eq. 65's constant yaw: ``(x, y, z, psi)`` and its time derivative.
@@ -189,19 +191,32 @@ class FlightPlan:
     """Take off from ``start`` (x, y, z, psi) to the trajectory's first point along a quintic
     in ``takeoff_s`` seconds, then fly ``trajectory`` for ``duration`` s.
 
+    ``origin`` (x, y, z) is added to the trajectory's positions: the take-off point for a
+    trajectory written relative to it, zeros for one in the world frame. Its yaw is put on
+    the branch (``+ 2 pi k``) nearest ``start``'s, so the reference is continuous with a
+    vehicle whose yaw has been unwrapped past ±pi and takes the short way round.
+
     ``plan(tau)`` takes the time since the controller engaged; ``segment(tau)`` names the
     part (``"takeoff"``, ``"track"``, ``"done"``). Metrics use the ``"track"`` part only.
     """
 
-    def __init__(self, trajectory: Trajectory, start: np.ndarray, takeoff_s: float | None = None,
-                 duration: float | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        trajectory: Trajectory,
+        start: np.ndarray,
+        takeoff_s: float | None = None,
+        duration: float | None = None,
+        origin: np.ndarray | None = None,
+    ) -> None:
         self.trajectory = trajectory
         self.start = np.asarray(start, dtype=float).copy()
         first, _ = trajectory(0.0)
-        d = np.asarray(first, dtype=float) - self.start
-        d[3] = math.atan2(math.sin(d[3]), math.cos(d[3]))
-        self.delta = d
-        dist = float(np.linalg.norm(d[:3]))
+        self.offset = np.zeros(4)
+        if origin is not None:
+            self.offset[:3] = origin
+        self.offset[3] = nearest_branch(first[3], self.start[3]) - first[3]
+        self.delta = np.asarray(first, dtype=float) + self.offset - self.start
+        dist = float(np.linalg.norm(self.delta[:3]))
         self.takeoff_s = max(2.0, 2.5 * dist) if takeoff_s is None else float(takeoff_s)
         self.duration = trajectory.duration if duration is None else float(duration)
 
@@ -218,7 +233,8 @@ class FlightPlan:
         if tau < self.takeoff_s:
             s, ds = smoothstep5(tau / self.takeoff_s) if self.takeoff_s > 0 else (1.0, 0.0)
             return self.start + s * self.delta, self.delta * ds / self.takeoff_s
-        return self.trajectory(min(tau, self.end) - self.takeoff_s)
+        ref, rate = self.trajectory(min(tau, self.end) - self.takeoff_s)
+        return ref + self.offset, rate
 
 
 def make_trajectory(spec: str, yaw: float, duration: float | None = None) -> Trajectory:

@@ -32,8 +32,11 @@ class ParamSpec:
     ardupilot: str | None = None
 
 
-def _specs(mass: float, gravity: float, thrust_full_scale: float) -> list[ParamSpec]:
+def _specs(
+    mass: float, gravity: float, thrust_full_scale: float, lockstep: bool
+) -> list[ParamSpec]:
     f, i = FLOAT, INT
+    step = int(lockstep)
     return [
         ParamSpec("MAV_SYS_ID", i, 1, 1, 250, "system id (applied at restart)", "SYSID_THISMAV"),
         ParamSpec("MAV_COMP_ID", i, 1, 1, 250, "component id", None),
@@ -88,6 +91,7 @@ def _specs(mass: float, gravity: float, thrust_full_scale: float) -> list[ParamS
         ParamSpec("MOCK_TRQ_FS_Y", f, 0.5, 1e-3, 1e3, "N m of yaw torque at control 1"),
         ParamSpec("MOCK_MASS", f, mass, mass, mass, "kg, the plant's mass (read only)"),
         ParamSpec("MOCK_GRAVITY", f, gravity, gravity, gravity, "m/s^2 (read only)"),
+        ParamSpec("MOCK_LOCKSTEP", i, step, step, step, "1: time waits for setpoints (read only)"),
     ]
 
 
@@ -118,10 +122,17 @@ class ParamTable:
     """
 
     def __init__(
-        self, flavour: str, mass: float, gravity: float, max_rotor_thrust: float, sysid: int = 1
+        self,
+        flavour: str,
+        mass: float,
+        gravity: float,
+        max_rotor_thrust: float,
+        sysid: int = 1,
+        lockstep: bool = False,
     ) -> None:
         self.flavour = flavour
-        specs = _specs(mass, gravity, thrust_full_scale(mass, gravity, max_rotor_thrust))
+        full_scale = thrust_full_scale(mass, gravity, max_rotor_thrust)
+        specs = _specs(mass, gravity, full_scale, lockstep)
         if flavour == "ardupilot":
             specs += ARDUPILOT_EXTRA
         self.specs = specs

@@ -109,7 +109,12 @@ class Server:
             raise ValueError(f"period must be a positive multiple of {STEP_US} µs")
         self.opts = opts
         self.params = ParamTable(
-            opts.flavour, vehicle.mass, vehicle.gravity, vehicle.max_rotor_thrust, opts.sysid
+            opts.flavour,
+            vehicle.mass,
+            vehicle.gravity,
+            vehicle.max_rotor_thrust,
+            opts.sysid,
+            opts.lockstep,
         )
         self.commander = Vehicle(self.params, opts.flavour)
         self.truth: TruthLog | None = None

@@ -509,6 +509,18 @@ class CascadeController:
         padded[: len(s)] = s
         lanes[:] = padded.reshape(lanes.shape[0], LANES, STATE_SIZE).transpose(0, 2, 1)
 
+    def restart_observers(self, state: np.ndarray) -> None:
+        """After a hole in the data: both ESOs restart on the measured ``state`` (their
+        z1, z2 set to the measured positions/angles and rates), keeping their disturbance
+        estimates z3 and gains; the TDs and laws go on from where they were."""
+        st = np.broadcast_to(np.asarray(state, dtype=float), self._meas.shape)
+        lanes = self._lanes(R_STATE, STATE_SIZE)
+        block, lane = np.divmod(np.arange(len(st)), LANES)
+        for base, first in ((POS_ESO, 0), (ATT_ESO, 6)):
+            for axis in range(3):
+                lanes[block, base + 4 * axis, lane] = st[:, first + axis]
+                lanes[block, base + 4 * axis + 1, lane] = st[:, first + 3 + axis]
+
     def _lanes(self, first: int, count: int) -> np.ndarray:
         """Rows ``first`` .. ``first + count - 1`` of every block: a (blocks, count, LANES) view."""
         return self._rows.reshape(-1, ROWS, LANES)[:, first : first + count, :]

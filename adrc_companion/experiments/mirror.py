@@ -112,7 +112,7 @@ def mirror_flight(
         state = observe(plant_to_ned(truth)) if telemetry == "float32" else truth
         if plan is None:
             start = np.array([state[0], state[1], state[2], state[8]])
-            plan = FlightPlan(trajectory, start, takeoff_s)
+            plan = FlightPlan(trajectory, start, takeoff_s, origin=start[:3])  # fly's default
             ref0, rate0 = plan(0.0)
             ctrl.reset(state, ref0, rate0)
         tau = (t_us - engage_us) * 1e-6

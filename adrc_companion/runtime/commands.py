@@ -15,6 +15,7 @@ FLY_EPILOG = """examples:
   adrc-companion fly --connect udpin:0.0.0.0:14540 --output attitude --trajectory hover
   adrc-companion fly --connect /dev/ttyACM0,921600 --output attitude --rate 250
   adrc-companion fly --connect udpin:127.0.0.1:14540 --lockstep        # sitl-mock --lockstep
+  adrc-companion fly --connect tcp:127.0.0.1:5760 --frame absolute     # ArduCopter, EKF frame
 exit codes: 0 flown and landed (also after Ctrl-C / SIGTERM), 1 the autopilot refused,
 2 usage or connection error, 3 another client took control, 4 persistent fault (HOLD asked),
 5 internal error (HOLD asked, traceback on stderr, run folder written)
@@ -57,6 +58,13 @@ def add_parsers(sub) -> None:
         action="store_true",
         help="the vehicle is sitl-mock --lockstep: answer every sample",
     )
+    f.add_argument(
+        "--frame",
+        choices=("relative", "absolute"),
+        default="relative",
+        help="the trajectory's positions from the take-off point (default) or in the "
+        "autopilot's local frame as they are",
+    )
     f.add_argument("--takeoff", type=float, metavar="S", help="s of take-off segment")
     f.add_argument(
         "--stale-timeout",
@@ -64,6 +72,13 @@ def add_parsers(sub) -> None:
         default=0.25,
         metavar="S",
         help="no fresh telemetry for S s -> safe command (default 0.25)",
+    )
+    f.add_argument(
+        "--gap",
+        type=float,
+        default=0.05,
+        metavar="S",
+        help="a hole of more than S s between two samples restarts the observers (default 0.05)",
     )
     f.add_argument(
         "--hold-after",
@@ -103,6 +118,7 @@ def run_fly(cfg, args) -> int:
     from .loop import FlightError, FlyOptions, fly
 
     for name, value, lo in (("--stale-timeout", args.stale_timeout, 0.01),
+                            ("--gap", args.gap, 0.001),
                             ("--hold-after", args.hold_after, 0.0)):  # fmt: skip
         if not value >= lo:
             print(f"adrc-companion: {name} must be >= {lo}", file=sys.stderr)
@@ -116,8 +132,9 @@ def run_fly(cfg, args) -> int:
     opts = FlyOptions(
         connect=args.connect, trajectory=args.trajectory, duration=args.duration,
         rate_hz=args.rate, output=args.output, autopilot=args.autopilot,
-        lockstep=args.lockstep, log_dir=None, controller=args.controller,
-        takeoff_s=args.takeoff, stale_s=args.stale_timeout, hold_after_s=args.hold_after,
+        lockstep=args.lockstep, frame=args.frame, log_dir=None, controller=args.controller,
+        takeoff_s=args.takeoff, stale_s=args.stale_timeout, gap_s=args.gap,
+        hold_after_s=args.hold_after,
         inject_nan_at=args.inject_nan_at, inject_error_at=args.inject_error_at,
         rt_priority=args.rt_priority, busy_poll=args.busy_poll,
     )  # fmt: skip

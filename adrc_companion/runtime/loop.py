@@ -38,7 +38,7 @@ import math
 import signal
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +56,7 @@ from ..link import setpoints as sp
 from ..link.connection import ARDUPILOT, PX4, Link, LinkError, mode_name
 from ..link.telemetry import Sample, TelemetryDecoder
 from ..trajectories import FlightPlan, make_trajectory
-from . import safety
+from . import safety, timing
 
 #: PX4 wants setpoints streaming for ~1 s before OFFBOARD; we give it this much data time.
 WARMUP_S = 1.1
@@ -73,7 +73,7 @@ THRUST_FIRST = np.array([3, 0, 1, 2])
 EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TAKEN, EXIT_FAULT, EXIT_INTERNAL = 0, 1, 2, 3, 4, 5
 
 PARAMS_PX4 = ["MPC_THR_HOVER", "COM_OF_LOSS_T", "MOCK_THR_FS"]
-PARAMS_MOCK = ["MOCK_TRQ_FS_R", "MOCK_TRQ_FS_P", "MOCK_TRQ_FS_Y"]
+PARAMS_MOCK = ["MOCK_TRQ_FS_R", "MOCK_TRQ_FS_P", "MOCK_TRQ_FS_Y", "MOCK_LOCKSTEP"]
 #: ArduCopter's: the climb-rate thrust scales with WPNAV_SPEED_UP/DN (not PILOT_SPEED_*:
 #: GCS_Mavlink.cpp uses wp_nav's default speeds); with GUID_OPTIONS bit 3 the thrust gets
 #: ArduCopter's angle boost (ATC_ANGLE_BOOST) on top.
@@ -97,10 +97,12 @@ class FlyOptions:
     output: str = "auto"  # auto | actuator | attitude | rates
     autopilot: str = "auto"  # auto | px4 | ardupilot
     lockstep: bool = False
+    frame: str = "relative"  # relative (to the take-off point) | absolute (the EKF's frame)
     log_dir: Path | None = None
     controller: str = "Proposed"
     takeoff_s: float | None = None
     stale_s: float = 0.25
+    gap_s: float = 0.05  # a longer hole between samples restarts the observers
     hold_after_s: float = 1.0
     heartbeat_timeout_s: float = 15.0
     land_timeout_s: float = 60.0
@@ -188,7 +190,9 @@ class Flight:
         self._takeoff_since_us: int | None = None
         self.plan: FlightPlan | None = None
         self.engage_us: int | None = None
-        self.prev_us: int | None = None
+        self.clock = timing.SampleClock(1.0 / opts.rate_hz, max(opts.gap_s, 1.0 / opts.rate_hz))
+        self.unwrap = timing.YawUnwrapper()
+        self.origin = np.zeros(3)  # where the vehicle was armed
         self.last_sample: Sample | None = None
         self.last_send = 0.0
         self.warm_start_us: int | None = None
@@ -243,6 +247,13 @@ class Flight:
         if "MOCK_THR_FS" in self.params or kind == ARDUPILOT:
             self.params.update(link.read_params(names, timeout=2.0))
         link.wait(lambda: link.autopilot_version is not None, 1.0)
+        if o.lockstep and self.params.get("MOCK_LOCKSTEP") != 1.0:
+            what = "sitl-mock in real time" if "MOCK_THR_FS" in self.params else f"a real {kind}"
+            raise FlightError(
+                f"--lockstep needs sitl-mock --lockstep (MOCK_LOCKSTEP = 1); this is {what}, "
+                "whose time does not wait for setpoints: fly without --lockstep",
+                EXIT_USAGE,
+            )
         self._choose_output()
         self.norm = sp.Normalisation.from_params(
             self.params, self.mass * self.gravity, self.torque_max, self.thrust_max
@@ -419,7 +430,7 @@ class Flight:
                 sample = (
                     self.decoder.next()
                     if o.lockstep
-                    else self.decoder.next_in_time(time.monotonic(), period)
+                    else self.decoder.next_in_time(time.monotonic(), self.clock.period_s)
                 )
                 if sample is None:
                     break
@@ -447,14 +458,16 @@ class Flight:
 
     def _on_sample(self, s: Sample) -> None:
         now = time.monotonic()
-        if self.prev_us is not None and s.t_us <= self.prev_us:
+        tick = self.clock.tick(s.t_us)
+        if tick is None:
             self.repeated += 1  # a repeated or out-of-order sample: never stepped twice
             return
+        state = s.state.copy()
+        state[8] = self.unwrap(float(state[8]))
+        s = replace(s, state=state)
         if self.watchdog.fresh(now) and self.stale_reported:
             self.say(f"telemetry back (t = {s.t:.3f} s); resuming")
             self.stale_reported = False
-        dt = None if self.prev_us is None else (s.t_us - self.prev_us) * 1e-6
-        self.prev_us = s.t_us
         self.last_sample = s
         if self.phase == "warmup":
             if self.warm_start_us is None:
@@ -465,11 +478,11 @@ class Flight:
         elif self.phase == "engage":
             self._engage_step(s)
             if self.phase == "fly":
-                self._fly(s, dt, now)
+                self._fly(s, tick, now)
             elif not self._autopilot_takes_off():
                 self._send_idle(s)
         elif self.phase == "fly":
-            self._fly(s, dt, now)
+            self._fly(s, tick, now)
         elif self.phase == "land":
             self._land_step(s)
 
@@ -591,6 +604,8 @@ class Flight:
             self.say(f"{'OFFBOARD' if self.autopilot == PX4 else 'GUIDED'} accepted")
         elif what == "arm" and self.phase == "engage":
             self.say("armed")
+            if self.last_sample is not None:
+                self.origin = self.last_sample.state[:3].copy()
             if self.autopilot == ARDUPILOT and self.output != "actuator":
                 self._request("takeoff")
             else:
@@ -633,7 +648,7 @@ class Flight:
 
     # ------------------------------------------------------------------ fly
 
-    def _fly(self, s: Sample, dt: float | None, now: float) -> None:
+    def _fly(self, s: Sample, tick: timing.Tick, now: float) -> None:
         if self.awaiting_takeoff:
             target = float(self.trajectory(0.0)[0][2])
             if abs(s.state[2] - target) > 0.15:
@@ -657,15 +672,22 @@ class Flight:
         if self.engage_us is None:
             self.engage_us = s.t_us
             start = np.array([s.state[0], s.state[1], s.state[2], s.state[8]])
-            self.plan = FlightPlan(self.trajectory, start, self.opts.takeoff_s)
+            # Relative: from the take-off point, the ground under the start unless the
+            # autopilot took off by itself (then where it was armed).
+            ground = self.origin if "takeoff" in self.accepted else start[:3]
+            origin = ground if self.opts.frame == "relative" else np.zeros(3)
+            self.plan = FlightPlan(self.trajectory, start, self.opts.takeoff_s, origin=origin)
             ref, rate = self.plan(0.0)
             self.ctrl.reset(s.state, ref, rate)
             self.say(
                 f"flying: take-off {self.plan.takeoff_s:.1f} s, then {self.trajectory.name} "
                 f"for {self.plan.duration:.1f} s (t0 = {s.t:.3f} s)"
             )
-        if dt is None or dt <= 0.0:
-            dt = 1.0 / self.opts.rate_hz
+        if tick.gap:
+            self.ctrl.restart_observers(s.state)
+            if tick.gap >= self.opts.stale_s:
+                self.say(f"telemetry gap of {tick.gap:.2f} s at t = {s.t:.3f} s: ESOs restarted")
+        dt = tick.dt
         tau = (s.t_us - self.engage_us) * 1e-6
         ref, rate = self.plan(tau)
         segment = self.plan.segment(tau)
@@ -692,7 +714,7 @@ class Flight:
         sent = self.last_send
         period = sent - prev_send if self.rec.t else math.nan
         latency = sent - s.received
-        nominal = 1.0 / self.opts.rate_hz
+        nominal = self.clock.period_s  # the deadline: the next sample, at the measured rate
         skipped = self.decoder.superseded if not self.opts.lockstep else []
         missed = 0 if self.opts.lockstep else int(latency > nominal)
         missed += sum(sent - old.received > nominal for old in skipped)
@@ -746,7 +768,7 @@ class Flight:
         att_ref = internals[COLUMN["att_ref_phi"] : COLUMN["att_ref_phi"] + 3]
         rate_ref = internals[COLUMN["rate_ref_phi"] : COLUMN["rate_ref_phi"] + 3]
         err = att_ref - s.state[6:9]
-        err[2] = math.atan2(math.sin(err[2]), math.cos(err[2]))
+        err[2] = frames.nearest_branch(err[2], 0.0)
         euler_rate = rate_ref + RATE_OUTPUT_GAIN * err
         rates = frames.rates_frd_from_paper(float(s.state[6]), float(s.state[7]), euler_rate)
         values = np.array([thrust, *rates])
@@ -903,8 +925,10 @@ def fly(cfg: Config, opts: FlyOptions, extra: dict | None = None):
     if opts.log_dir is not None and flight.rec.t:
         log, segment = flight_log(flight)
         track = segment == "track"
-        rate = 1.0 / np.median(np.diff(log.t)) if opts.lockstep and len(log) > 1 else opts.rate_hz
+        # The rate the samples really came at (their own timestamps), not the one asked for.
+        rate = 1.0 / np.median(np.diff(log.t)) if len(log) > 1 else opts.rate_hz
         metrics = compute_metrics(cfg, log.select(track) if track.sum() > 1 else log, rate)
+        metrics["loop"]["requested_hz"] = None if opts.lockstep else opts.rate_hz
         metrics["companion"] = {
             "exit_code": code,
             "message": flight.message,
@@ -915,6 +939,7 @@ def fly(cfg: Config, opts: FlyOptions, extra: dict | None = None):
             "engaged_at_s": float(log.t[0]),
             "safe_command_steps": int(np.sum(flight.rec.arrays()["safe"])),
             "repeated_samples": flight.repeated,
+            "telemetry_gaps": flight.clock.gaps,
             "thrust_field": flight.thrust_field(),
             "normalisation": None if flight.norm is None else {
                 "thrust_fs_N": flight.norm.thrust_fs,

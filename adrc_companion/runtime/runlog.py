@@ -434,8 +434,11 @@ def format_summary(metrics: dict) -> str:
         f"max {_cell(metrics['max_error_m'], '.4f')} m"
     )
     loop = metrics["loop"]
+    asked = loop.get("requested_hz")
+    asked = "" if asked is None else f" ({asked:g} asked)"
     lines.append(
-        f"loop {_cell(loop['rate_hz'], 'g')} Hz: period p50 {_cell(loop['period_p50_ms'], '.3f')}"
+        f"loop {_cell(loop['rate_hz'], '.4g')} Hz measured{asked}: period p50 "
+        f"{_cell(loop['period_p50_ms'], '.3f')}"
         f" / p99 {_cell(loop['period_p99_ms'], '.3f')} ms, latency p50 "
         f"{_cell(loop['latency_p50_ms'], '.3f')} / p99 {_cell(loop['latency_p99_ms'], '.3f')} ms"
         f", missed deadlines {_cell(loop['missed_deadlines_pct'], '.2f')} %"

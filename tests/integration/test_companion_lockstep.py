@@ -93,3 +93,17 @@ def test_lockstep_flight_equals_offline(mock_factory, tmp_path, wait):
     for name in ("mavlink.tlog", "log.npz", "log.csv", "metrics.json", "config.yaml"):
         assert (run / name).stat().st_size > 0, name
     assert metrics["loop"]["rate_hz"] == pytest.approx(500.0)
+
+
+def test_lockstep_is_refused_against_a_vehicle_whose_time_does_not_wait(mock_factory, tmp_path):
+    """``--lockstep`` against a real-time vehicle (here sitl-mock without ``--lockstep``,
+    MOCK_LOCKSTEP = 0) is a usage error before anything is armed: against real PX4 it once
+    ran at 31 Hz with the attitude TD diverging to 1e21."""
+    mock = mock_factory("--config", str(CONFIG))
+    code, seen = run_companion(
+        "fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--lockstep",
+        "--trajectory", "hover", "--log", str(tmp_path / "run"), timeout=60.0,
+    )  # fmt: skip
+    assert code == 2, "\n".join(seen)
+    assert any("--lockstep needs sitl-mock --lockstep" in line for line in seen), seen
+    assert not any("armed" in line for line in seen)

@@ -12,6 +12,7 @@ listening on ``udpin`` and the companion sending first with ``udpout:``; serial
 from __future__ import annotations
 
 import json
+import math
 import os
 import select
 import socket
@@ -173,3 +174,29 @@ def test_serial_link_flies_the_same_hover(mock_factory, tmp_path):
     log, metrics, mirror = mirrored(run, "hover", 2.0)
     np.testing.assert_array_equal(mirror.wrench, log["wrench"])  # bit for bit over serial too
     assert metrics["rms_error_m"] < 0.05
+
+
+#: World frame (z up, yaw about +z): a yaw ramp from 2.9 to 3.4 rad, across +pi, on a point.
+YAW_ACROSS_PI = """# frame: world
+t,x,y,z,yaw
+0,0,0,1.0,2.9
+3,0,0,1.0,3.4
+"""
+
+
+def test_a_yaw_reference_across_pi_is_followed_the_short_way(mock_factory, tmp_path):
+    """Telemetry yaw wraps at ±pi; the reference does not. Before the unwrapping the same
+    flight gave 28 of yaw IAE and metres of excursion (the review's finding)."""
+    path = tmp_path / "yaw.csv"
+    path.write_text(YAW_ACROSS_PI)
+    code, seen, run = fly_lockstep(mock_factory, tmp_path, str(path), 5.0)
+    assert code == 0, "\n".join(seen)
+    log = load_log(run)
+    metrics = json.loads((run / "metrics.json").read_text())
+    track = np.load(run / "segment.npy") == "track"
+    psi, psi_ref = log["state"][track, 8], log["reference"][track, 3]
+    assert psi_ref.max() > math.pi and psi.max() > math.pi  # it crossed, continuously
+    assert np.max(np.abs(np.diff(psi))) < 0.05
+    assert np.max(np.abs(psi - psi_ref)) < 0.1
+    # measured: yaw IAE 0.0155, position rms 0.0030 m
+    assert metrics["iae"]["psi"] < 0.1 and metrics["rms_error_m"] < 0.05

@@ -242,7 +242,9 @@ def test_summary_puts_the_offline_iae_beside_the_flights():
     assert lines[1].split()[:2] == ["this", "run"] and lines[2].split()[0] == "offline"
     assert lines[1].split()[2:] == lines[2].split()[1:]
     assert f"{metrics['iae']['sum']:.4f}" in lines[1]
-    assert "loop 1000 Hz" in text and "missed deadlines 2.05 %" in text
+    assert "loop 1000 Hz measured:" in text and "missed deadlines 2.05 %" in text
+    metrics["loop"]["requested_hz"] = 500.0
+    assert "loop 1000 Hz measured (500 asked)" in format_summary(metrics)
     assert "thrust 5.0 %" in text and "NaN" not in text
 
 
