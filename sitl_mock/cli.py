@@ -67,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="exchange period in s, a multiple of 0.001 (default 0.004)")  # fmt: skip
     p.add_argument("--lockstep-timeout", type=_positive, default=1.0,
                    help="wall-clock s of silence before real-time pacing resumes")  # fmt: skip
+    p.add_argument("--boot", type=float, default=0.0, metavar="S",
+                   help="simulated s before the pre-arm checks pass, as a real autopilot's "
+                   "estimator aligns (default 0)")  # fmt: skip
     p.add_argument("--home", type=_home, default=Home(), help="LAT,LON,ALT of the local origin")
     p.add_argument("--log", type=Path, metavar="DIR", help="write truth.csv and mavlink.tlog here")
     p.add_argument("--stats", action="store_true", help="print pacing statistics (JSON) on exit")
@@ -96,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 <= args.rt_priority <= 99:
         print("sitl-mock: --rt-priority must be in 0..99", file=sys.stderr)
         return 2
+    if not args.boot >= 0.0:
+        print("sitl-mock: --boot must be >= 0", file=sys.stderr)
+        return 2
     try:
         vehicle, disturbance = _world(args.config)
         opts = ServerOptions(
@@ -111,6 +117,7 @@ def main(argv: list[str] | None = None) -> int:
             speed=args.speed,
             period_us=period_us,
             lockstep_timeout=args.lockstep_timeout,
+            boot_s=args.boot,
             log_dir=args.log,
             home=args.home,
             stats=args.stats,

@@ -68,6 +68,7 @@ class ServerOptions:
     speed: float = 1.0
     period_us: int = 4000
     lockstep_timeout: float = 1.0
+    boot_s: float = 0.0
     log_dir: Path | None = None
     home: Home = field(default_factory=Home)
     stats: bool = False
@@ -116,7 +117,7 @@ class Server:
             opts.sysid,
             opts.lockstep,
         )
-        self.commander = Vehicle(self.params, opts.flavour)
+        self.commander = Vehicle(self.params, opts.flavour, opts.boot_s)
         self.truth: TruthLog | None = None
         self.tlog: Tlog | None = None
         if opts.log_dir is not None:

@@ -75,9 +75,10 @@ class Vehicle:
     holds position after GUID_TIMEOUT).
     """
 
-    def __init__(self, params: ParamTable, flavour: str = "px4") -> None:
+    def __init__(self, params: ParamTable, flavour: str = "px4", boot_s: float = 0.0) -> None:
         self.params = params
         self.flavour = flavour
+        self.boot_s = boot_s  # simulated s before the pre-arm checks pass (EKF alignment)
         self.armed = False
         self.mode = Mode.HOLD
         self.has_flown = False
@@ -131,6 +132,8 @@ class Vehicle:
 
     def arming_refusal(self, t: float, nav: Nav) -> str | None:
         """Why arming would be refused now (None: it would be accepted)."""
+        if t < self.boot_s:
+            return "estimator not aligned yet"
         if not nav.landed:
             return "vehicle is not landed"
         if math.degrees(nav.tilt) > self.params["COM_ARM_MAX_TILT"]:

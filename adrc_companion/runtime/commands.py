@@ -81,6 +81,13 @@ def add_parsers(sub) -> None:
         help="a hole of more than S s between two samples restarts the observers (default 0.05)",
     )
     f.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="wait up to S s for the pre-arm checks and a state estimate (default 120)",
+    )
+    f.add_argument(
         "--hold-after",
         type=float,
         default=1.0,
@@ -119,6 +126,7 @@ def run_fly(cfg, args) -> int:
 
     for name, value, lo in (("--stale-timeout", args.stale_timeout, 0.01),
                             ("--gap", args.gap, 0.001),
+                            ("--ready-timeout", args.ready_timeout, 0.0),
                             ("--hold-after", args.hold_after, 0.0)):  # fmt: skip
         if not value >= lo:
             print(f"adrc-companion: {name} must be >= {lo}", file=sys.stderr)
@@ -134,7 +142,7 @@ def run_fly(cfg, args) -> int:
         rate_hz=args.rate, output=args.output, autopilot=args.autopilot,
         lockstep=args.lockstep, frame=args.frame, log_dir=None, controller=args.controller,
         takeoff_s=args.takeoff, stale_s=args.stale_timeout, gap_s=args.gap,
-        hold_after_s=args.hold_after,
+        hold_after_s=args.hold_after, ready_timeout_s=args.ready_timeout,
         inject_nan_at=args.inject_nan_at, inject_error_at=args.inject_error_at,
         rt_priority=args.rt_priority, busy_poll=args.busy_poll,
     )  # fmt: skip

@@ -56,7 +56,7 @@ from ..link import setpoints as sp
 from ..link.connection import ARDUPILOT, PX4, Link, LinkError, mode_name
 from ..link.telemetry import Sample, TelemetryDecoder
 from ..trajectories import FlightPlan, make_trajectory
-from . import safety, timing
+from . import readiness, safety, timing
 
 #: PX4 wants setpoints streaming for ~1 s before OFFBOARD; we give it this much data time.
 WARMUP_S = 1.1
@@ -68,6 +68,10 @@ RATE_OUTPUT_GAIN, CLIMB_GAIN = 6.0, 1.0
 TAKEOFF_TIMEOUT_S, TAKEOFF_MIN_SPEED = 10.0, 0.25
 #: Ground-station-visible EXTENDED_SYS_STATE.landed_state value for "on ground".
 LANDED_ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+#: After touch-down: s (data time) the autopilot's land detector is given to disarm (PX4's
+#: COM_DISARM_LAND is 2 s by default) before the companion asks, then the waits between
+#: its further requests.
+DISARM_WAIT_S, DISARM_RETRY_S = 4.0, (2.0, 4.0)
 #: Control-group order (roll, pitch, yaw, thrust) -> the log's (thrust, roll, pitch, yaw).
 THRUST_FIRST = np.array([3, 0, 1, 2])
 EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TAKEN, EXIT_FAULT, EXIT_INTERNAL = 0, 1, 2, 3, 4, 5
@@ -105,6 +109,7 @@ class FlyOptions:
     gap_s: float = 0.05  # a longer hole between samples restarts the observers
     hold_after_s: float = 1.0
     heartbeat_timeout_s: float = 15.0
+    ready_timeout_s: float = 120.0  # wait this long for pre-arm checks and an estimate
     land_timeout_s: float = 60.0
     rt_priority: int = 0  # SCHED_FIFO priority of the loop (0: the normal scheduler)
     busy_poll: bool = False  # wait for telemetry spinning, not asleep (one CPU busy)
@@ -207,6 +212,12 @@ class Flight:
         self.message = ""
         self.land_started = 0.0
         self.on_ground_since: int | None = None
+        self.disarm_requests = 0
+        self.sys_status: Any = None
+        self.ready_since = 0.0
+        self.waiting_for: list[str] = []
+        self.next_wait_report = 0.0
+        self.mode_at_connect: int | None = None
         self.next_hb_request = 0.0
         self.stale_reported = False
         self.fault_reported = ""
@@ -356,8 +367,8 @@ class Flight:
     def _request_streams(self) -> None:
         link, o = self.link, self.opts
         ids = {n: getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in
-               ("ODOMETRY", "ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION",
-                "HIGHRES_IMU", "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE")}  # fmt: skip
+               ("ODOMETRY", "ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "HIGHRES_IMU",
+                "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE", "SYS_STATUS")}  # fmt: skip
         rate = o.rate_hz
         if self.autopilot == ARDUPILOT:
             plan = {"ATTITUDE": rate, "LOCAL_POSITION_NED": rate, "ODOMETRY": -1}
@@ -366,11 +377,13 @@ class Flight:
         else:
             plan = {"ODOMETRY": rate, "ATTITUDE": 10.0, "LOCAL_POSITION_NED": 10.0}
         plan.update({"ATTITUDE_QUATERNION": -1, "HIGHRES_IMU": -1, "GLOBAL_POSITION_INT": 5.0,
-                     "EXTENDED_SYS_STATE": 10.0})  # fmt: skip
+                     "EXTENDED_SYS_STATE": 10.0, "SYS_STATUS": 2.0})  # fmt: skip
         for name, hz in plan.items():
             link.message_interval(ids[name], hz)
 
     def _on_message(self, msg: Any, received: float) -> None:
+        if msg.get_type() == "SYS_STATUS":
+            self.sys_status = msg
         self.decoder.feed(msg, received)
 
     # ------------------------------------------------------------------ signals
@@ -390,7 +403,8 @@ class Flight:
             self.say(refused)
         try:
             self._connect()
-            self.phase = "warmup" if self.autopilot == PX4 else "engage"
+            self.phase = "ready"
+            self.ready_since = time.monotonic()
             with PacedCollector():
                 self._loop()
         except FlightError as exc:
@@ -423,6 +437,8 @@ class Flight:
                 self._start_landing(f"{self.signal_name}: landing")
             self._check_pending(now)
             self._check_mode(now)
+            if self.phase == "ready":
+                self._check_ready(now)
             if self.phase in ("done", "stopped"):
                 break
             got = False
@@ -440,7 +456,7 @@ class Flight:
                 PacedCollector.idle()
             now = time.monotonic()
             if not got:
-                if self.last_sample is None and now > first_deadline:
+                if self.last_sample is None and now > first_deadline and self.phase != "ready":
                     raise FlightError(
                         f"no telemetry (ODOMETRY or ATTITUDE + LOCAL_POSITION_NED) within "
                         f"{o.heartbeat_timeout_s:g} s",
@@ -469,6 +485,10 @@ class Flight:
             self.say(f"telemetry back (t = {s.t:.3f} s); resuming")
             self.stale_reported = False
         self.last_sample = s
+        if self.phase == "ready":  # nothing is sent before the vehicle can be taken, but
+            if self.opts.lockstep:  # the lockstep mock's time waits for an answer
+                self._send_idle(s)
+            return
         if self.phase == "warmup":
             if self.warm_start_us is None:
                 self.warm_start_us = s.t_us
@@ -518,6 +538,30 @@ class Flight:
             and (self.pending == "takeoff" or self.awaiting_takeoff)
         )
 
+    # ------------------------------------------------------------------ ready
+
+    def _check_ready(self, now: float) -> None:
+        """Wait for the pre-arm checks and a state estimate (``readiness``), saying what is
+        missing; the vehicle is not touched (no mode change) until then."""
+        lacking = readiness.missing(self.sys_status, self.last_sample is not None)
+        waited = now - self.ready_since
+        if not lacking:
+            if waited > 1.0:
+                self.say(f"the vehicle is ready (after {waited:.0f} s)")
+            hb = self.link.heartbeat
+            self.mode_at_connect = None if hb is None else hb.custom_mode
+            self.phase = "warmup" if self.autopilot == PX4 else "engage"
+            return
+        if waited > self.opts.ready_timeout_s:
+            raise FlightError(
+                f"the vehicle was not ready within {self.opts.ready_timeout_s:g} s: "
+                f"{'; '.join(lacking)}. Nothing was changed on it",
+                EXIT_REFUSED,
+            )
+        if waited > 0.5 and (lacking != self.waiting_for or now >= self.next_wait_report):
+            self.say(f"waiting for the vehicle: {'; '.join(lacking)}")
+            self.waiting_for, self.next_wait_report = lacking, now + 10.0
+
     # ------------------------------------------------------------------ engage
 
     def _engage_step(self, s: Sample) -> None:
@@ -528,13 +572,27 @@ class Flight:
         armed = hb is not None and hb.armed
         in_mode = hb is not None and self._is_control_mode(hb.custom_mode)
         if self.tries > 6:
-            raise FlightError(f"the autopilot refused to engage ({self.message})", EXIT_REFUSED)
+            restored = self._restore_mode(hb)
+            raise FlightError(
+                f"the autopilot refused to engage ({self.message}){restored}", EXIT_REFUSED
+            )
         if not in_mode and "mode" not in self.accepted:
             self._request("mode")
         elif not armed and "arm" not in self.accepted:
             self._request("arm")
         elif armed and "arm" in self.accepted and self._needs_takeoff():
             self._request("takeoff")  # the first NAV_TAKEOFF went unanswered: again
+
+    def _restore_mode(self, hb: Any) -> str:
+        """Put a vehicle left disarmed in OFFBOARD/GUIDED back in its mode from before."""
+        before = self.mode_at_connect
+        if hb is None or hb.armed or before is None or not self._is_control_mode(hb.custom_mode):
+            return ""
+        if self.autopilot == PX4:
+            self.link.set_px4_mode(before >> 16 & 0xFF, before >> 24 & 0xFF)
+        else:
+            self.link.set_copter_mode(before)
+        return f"; mode set back to {mode_name(self.autopilot, before)}"
 
     def _needs_takeoff(self) -> bool:
         """ArduPilot (attitude/rates output): NAV_TAKEOFF not yet accepted."""
@@ -596,6 +654,9 @@ class Flight:
         result = got[0]
         self.pending = None
         if result != mavlink.MAV_RESULT_ACCEPTED:
+            if what == "disarm":  # not the flight's outcome: the land detector may yet act
+                self.say(f"disarm refused (MAV_RESULT {result}); waiting for the autopilot")
+                return
             self.message = f"{what} refused (MAV_RESULT {result})"
             self.say(self.message)
             return
@@ -615,7 +676,7 @@ class Flight:
             self.awaiting_takeoff = True
             self._engage_now(now)
         elif what == "disarm":
-            self.say("disarmed")
+            self.message = "landed and disarmed on request"
             self.phase = "done"
         elif what == "hold":
             self.say("the autopilot holds position; the companion stopped commanding")
@@ -867,7 +928,7 @@ class Flight:
     # ------------------------------------------------------------------ land
 
     def _start_landing(self, why: str) -> None:
-        if self.phase in ("warmup", "engage", "connect"):
+        if self.phase in ("ready", "warmup", "engage", "connect"):
             self.say(f"{why} before take-off: not engaging")
             hb = self.link.heartbeat
             if hb is not None and hb.armed:
@@ -880,20 +941,37 @@ class Flight:
         self._request("land")
 
     def _land_step(self, s: Sample) -> None:
+        """The autopilot lands and its land detector disarms; the companion asks for the
+        disarm only if that has not happened ``DISARM_WAIT_S`` after touch-down, then again
+        after each of ``DISARM_RETRY_S``, and gives up after that (no request per sample)."""
         if self.opts.lockstep:
             self._send_idle_hover(s)  # answer the sample; LAND ignores the setpoint
+        hb = self.link.heartbeat
+        if hb is not None and not hb.armed and hb.at > self.land_started:
+            by = "on request" if self.disarm_requests else "by the autopilot's land detector"
+            self.message = f"landed and disarmed {by}"
+            self.phase = "done"
+            return
         if self.pending is not None:
             return
-        if self.decoder.landed_state == LANDED_ON_GROUND or s.state[2] < 0.02:
+        landed = self.decoder.landed_state
+        if landed == LANDED_ON_GROUND or (landed is None and s.state[2] - self.origin[2] < 0.05):
             if self.on_ground_since is None:
                 self.on_ground_since = s.t_us
-            if (s.t_us - self.on_ground_since) * 1e-6 >= 0.5:
-                hb = self.link.heartbeat
-                if hb is not None and not hb.armed:
-                    self.say("landed and disarmed")
-                    self.phase = "done"
-                else:
-                    self._request("disarm")
+            waited = (s.t_us - self.on_ground_since) * 1e-6
+            due = DISARM_WAIT_S + sum(DISARM_RETRY_S[: self.disarm_requests])
+            if waited < due:
+                return
+            if self.disarm_requests > len(DISARM_RETRY_S):
+                self.exit_code = EXIT_REFUSED
+                self.message = (
+                    f"landed, but still armed: the autopilot refused {self.disarm_requests} "
+                    "disarm requests; disarm it from the ground station"
+                )
+                self.phase = "done"
+                return
+            self.disarm_requests += 1
+            self._request("disarm")
         else:
             self.on_ground_since = None
 

@@ -32,9 +32,9 @@ def px4_mode(hb) -> tuple[int, int]:
     return (hb.custom_mode >> 16) & 0xFF, (hb.custom_mode >> 24) & 0xFF
 
 
-def start(mock_factory, tmp_path, *fly_args, lockstep=False):
+def start(mock_factory, tmp_path, *fly_args, lockstep=False, mock_args=()):
     extra = ["--lockstep", "--lockstep-timeout", "1"] if lockstep else []
-    mock = mock_factory("--config", str(CONFIG), *extra)
+    mock = mock_factory("--config", str(CONFIG), *extra, *mock_args)
     run = tmp_path / "run"
     args = ["fly", "--connect", f"udpin:127.0.0.1:{mock.api_port}", "--config", str(CONFIG),
             "--trajectory", "hover", "--takeoff", "1.5", "--rate", "250", "--log", str(run),
@@ -93,6 +93,42 @@ def test_kill9_leaves_the_offboard_loss_failsafe_to_act(mock_factory, tmp_path):
         assert text is not None, "no offboard-loss failsafe"
         hb = gcs.latest("HEARTBEAT", 3.0)
         assert hb is not None and px4_mode(hb)[0] != 6
+
+
+def test_started_too_early_the_companion_waits_saying_why(mock_factory, tmp_path):
+    """The mock's pre-arm checks fail for its first 15 s (``--boot``, as PX4's EKF2 aligns):
+    the companion waits, names it, and flies once they pass; before this it was refused
+    six times and exited 1 with no reason."""
+    _mock, proc, _run = start(mock_factory, tmp_path, "--duration", "1", mock_args=["--boot", "15"])
+    seen: list[str] = []
+    try:
+        code = finish(proc, 60.0, seen)
+    finally:
+        stop(proc)
+    text = "\n".join(seen)
+    assert code == 0, text
+    assert "waiting for the vehicle: pre-arm checks failing" in text, text
+    assert "refused" not in text and "the vehicle is ready" in text, text
+    assert text.index("the vehicle is ready") < text.index("armed")
+
+
+def test_not_ready_in_time_it_gives_up_and_leaves_the_vehicle_as_it_was(mock_factory, tmp_path):
+    mock, proc, _run = start(
+        mock_factory, tmp_path, "--ready-timeout", "3", mock_args=["--boot", "600"]
+    )
+    gcs = Gcs(mock.gcs_port)
+    seen: list[str] = []
+    try:
+        code = finish(proc, 40.0, seen)
+        hb = gcs.heartbeat()
+    finally:
+        gcs.close()
+        stop(proc)
+    text = "\n".join(seen)
+    assert code == 1, text
+    assert "not ready within 3 s: pre-arm checks failing" in text, text
+    assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert px4_mode(hb)[0] != 6  # never put in OFFBOARD
 
 
 def test_mode_change_by_a_ground_station_stops_commanding(mock_factory, tmp_path):
