@@ -16,6 +16,7 @@ FLY_EPILOG = """examples:
   adrc-companion fly --connect /dev/ttyACM0,921600 --output attitude --rate 250
   adrc-companion fly --connect udpin:127.0.0.1:14540 --lockstep        # sitl-mock --lockstep
   adrc-companion fly --connect tcp:127.0.0.1:5760 --frame absolute     # ArduCopter, EKF frame
+  adrc-companion fly --connect udpin:0.0.0.0:14540 --offboard-loss land  # PX4 lands if we die
 exit codes: 0 flown and landed (also after Ctrl-C / SIGTERM), 1 the autopilot refused,
 2 usage or connection error, 3 another client took control, 4 persistent fault (HOLD asked),
 5 internal error (HOLD asked, traceback on stderr, run folder written)
@@ -81,6 +82,13 @@ def add_parsers(sub) -> None:
         help="a hole of more than S s between two samples restarts the observers (default 0.05)",
     )
     f.add_argument(
+        "--offboard-loss",
+        choices=("keep", "land", "hold", "return"),
+        default="keep",
+        help="PX4: set COM_OBL_RC_ACT, what the vehicle does if the companion stops (default "
+        "keep: leave it, with a warning when it needs RC)",
+    )
+    f.add_argument(
         "--ready-timeout",
         type=float,
         default=120.0,
@@ -143,6 +151,7 @@ def run_fly(cfg, args) -> int:
         lockstep=args.lockstep, frame=args.frame, log_dir=None, controller=args.controller,
         takeoff_s=args.takeoff, stale_s=args.stale_timeout, gap_s=args.gap,
         hold_after_s=args.hold_after, ready_timeout_s=args.ready_timeout,
+        offboard_loss=args.offboard_loss,
         inject_nan_at=args.inject_nan_at, inject_error_at=args.inject_error_at,
         rt_priority=args.rt_priority, busy_poll=args.busy_poll,
     )  # fmt: skip

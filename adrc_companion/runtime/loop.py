@@ -76,7 +76,7 @@ DISARM_WAIT_S, DISARM_RETRY_S = 4.0, (2.0, 4.0)
 THRUST_FIRST = np.array([3, 0, 1, 2])
 EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TAKEN, EXIT_FAULT, EXIT_INTERNAL = 0, 1, 2, 3, 4, 5
 
-PARAMS_PX4 = ["MPC_THR_HOVER", "COM_OF_LOSS_T", "MOCK_THR_FS"]
+PARAMS_PX4 = ["MPC_THR_HOVER", "COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MOCK_THR_FS"]
 PARAMS_MOCK = ["MOCK_TRQ_FS_R", "MOCK_TRQ_FS_P", "MOCK_TRQ_FS_Y", "MOCK_LOCKSTEP"]
 #: ArduCopter's: the climb-rate thrust scales with WPNAV_SPEED_UP/DN (not PILOT_SPEED_*:
 #: GCS_Mavlink.cpp uses wp_nav's default speeds); with GUID_OPTIONS bit 3 the thrust gets
@@ -109,6 +109,7 @@ class FlyOptions:
     gap_s: float = 0.05  # a longer hole between samples restarts the observers
     hold_after_s: float = 1.0
     heartbeat_timeout_s: float = 15.0
+    offboard_loss: str = "keep"  # keep | land | hold | return (PX4's COM_OBL_RC_ACT)
     ready_timeout_s: float = 120.0  # wait this long for pre-arm checks and an estimate
     land_timeout_s: float = 60.0
     rt_priority: int = 0  # SCHED_FIFO priority of the loop (0: the normal scheduler)
@@ -254,7 +255,8 @@ class Flight:
         self.autopilot = kind
         link.request_message(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         names = PARAMS_PX4 + PARAMS_MOCK if kind == PX4 else PARAMS_ARDUPILOT + PARAMS_MOCK
-        self.params = link.read_params(names[:3] if kind == PX4 else names[:5], timeout=3.0)
+        first = PARAMS_PX4 if kind == PX4 else PARAMS_ARDUPILOT
+        self.params = link.read_params(first, timeout=3.0)
         if "MOCK_THR_FS" in self.params or kind == ARDUPILOT:
             self.params.update(link.read_params(names, timeout=2.0))
         link.wait(lambda: link.autopilot_version is not None, 1.0)
@@ -266,6 +268,8 @@ class Flight:
                 EXIT_USAGE,
             )
         self._choose_output()
+        if kind == PX4:
+            self._offboard_loss()
         self.norm = sp.Normalisation.from_params(
             self.params, self.mass * self.gravity, self.torque_max, self.thrust_max
         )
@@ -276,6 +280,26 @@ class Flight:
             f"output {self.output}, thrust model hover {self.norm.thrust.hover:.3f} "
             f"full scale {self.norm.thrust.full_scale:.2f} N ({self.norm.source}), "
             f"{'lockstep' if o.lockstep else f'{o.rate_hz:g} Hz'}"
+        )
+
+    def _offboard_loss(self) -> None:
+        """PX4's failsafe for a companion that dies: set it (``--offboard-loss``) or warn
+        when it needs RC."""
+        want = self.opts.offboard_loss
+        timeout = self.params.get("COM_OF_LOSS_T", math.nan)
+        if want == "keep":
+            warning = safety.offboard_loss_warning(self.params.get("COM_OBL_RC_ACT"))
+            if warning is not None:
+                self.say(warning)
+            return
+        value = safety.OFFBOARD_LOSS_CHOICES[want]
+        if self.params.get("COM_OBL_RC_ACT") != value:
+            if not self.link.set_param("COM_OBL_RC_ACT", value, integer=True):
+                raise FlightError(f"could not set COM_OBL_RC_ACT = {value}", EXIT_REFUSED)
+            self.params["COM_OBL_RC_ACT"] = float(value)
+        self.say(
+            f"offboard-loss failsafe: {safety.PX4_OFFBOARD_LOSS[value]} (COM_OBL_RC_ACT = "
+            f"{value}) {timeout:g} s after the last setpoint (COM_OF_LOSS_T)"
         )
 
     def _version_text(self) -> str:

@@ -23,6 +23,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: PX4's COM_OBL_RC_ACT, what it does when offboard setpoints stop for COM_OF_LOSS_T s.
+PX4_OFFBOARD_LOSS = {0: "Position mode", 1: "Altitude mode", 2: "Manual", 3: "Return",
+                     4: "Land", 5: "Hold", 6: "Terminate", 7: "Disarm"}  # fmt: skip
+#: The actions that hand the vehicle to a pilot's sticks: with no RC it is nobody's (on PX4
+#: SIH it hit the ground 2 s after the failsafe, 4.3 m away).
+PX4_LOSS_NEEDS_RC = (0, 1, 2)
+#: ``fly --offboard-loss`` choices -> COM_OBL_RC_ACT.
+OFFBOARD_LOSS_CHOICES = {"land": 4, "hold": 5, "return": 3}
+
+
+def offboard_loss_warning(action: float | None) -> str | None:
+    """A warning when PX4's offboard-loss action needs RC (None: no advice needed)."""
+    if action is None or int(action) not in PX4_LOSS_NEEDS_RC:
+        return None
+    what = PX4_OFFBOARD_LOSS[int(action)]
+    return (
+        f"PX4's offboard-loss action is COM_OBL_RC_ACT = {int(action)} ({what}), which needs "
+        "a pilot on RC: if this companion dies without one the vehicle is nobody's. Pass "
+        "--offboard-loss land|hold|return to set it, or set it in the ground station"
+    )
+
+
 #: Gains of the safe command's level-attitude PD for the actuator output (1/s^2, 1/s).
 SAFE_KP, SAFE_KD = 16.0, 8.0
 

@@ -80,10 +80,20 @@ def test_sigint_lands_disarms_flushes_and_exits_0(mock_factory, tmp_path):
     assert (run / "mavlink.tlog").stat().st_size > 0
 
 
-def test_kill9_leaves_the_offboard_loss_failsafe_to_act(mock_factory, tmp_path):
+@pytest.mark.parametrize("loss", ["keep", "land"])
+def test_kill9_leaves_the_offboard_loss_failsafe_to_act(mock_factory, tmp_path, loss):
+    """``--offboard-loss land`` sets COM_OBL_RC_ACT = 4 at connect and the vehicle lands
+    after the kill; left as it is (0, Position mode, as PX4's default) the companion warns
+    that it needs RC."""
     seen: list[str] = []
-    with watched_flight(mock_factory, tmp_path, "--duration", "30") as (_, proc, _, gcs):
+    args = ("--duration", "30", "--offboard-loss", loss)
+    with watched_flight(mock_factory, tmp_path, *args) as (_, proc, _, gcs):
         flying(proc, seen)
+        text = "\n".join(seen)
+        if loss == "land":
+            assert "offboard-loss failsafe: Land (COM_OBL_RC_ACT = 4)" in text, text
+        else:
+            assert "COM_OBL_RC_ACT = 0 (Position mode), which needs a pilot" in text, text
         time.sleep(1.5)
         hb = gcs.latest("HEARTBEAT", 3.0)
         assert hb is not None and px4_mode(hb)[0] == 6  # OFFBOARD while the companion flies
@@ -93,6 +103,8 @@ def test_kill9_leaves_the_offboard_loss_failsafe_to_act(mock_factory, tmp_path):
         assert text is not None, "no offboard-loss failsafe"
         hb = gcs.latest("HEARTBEAT", 3.0)
         assert hb is not None and px4_mode(hb)[0] != 6
+        if loss == "land":
+            assert px4_mode(hb) == (4, 6)  # AUTO.LAND
 
 
 def test_started_too_early_the_companion_waits_saying_why(mock_factory, tmp_path):
