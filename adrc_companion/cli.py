@@ -16,6 +16,7 @@ EPILOG = """examples:
   adrc-companion reproduce --out runs/quick --quick  # a shortened run (< 1 min)
   adrc-companion sensitivity --out runs/sensitivity  # Tables 2/4 under the other readings
   adrc-companion bench --json > bench.json           # speed of the pipeline
+  adrc-companion truth runs/px4 --ulog px4work/log/2026-12-21/18_45_13.ulg  # vs ground truth
 """
 
 
@@ -91,11 +92,41 @@ def _parser() -> argparse.ArgumentParser:
     from .runtime.commands import add_parsers
 
     add_parsers(sub)
+    t = sub.add_parser(
+        "truth",
+        help="add errors against the simulator's ground truth to a run's metrics.json",
+        description="Interpolate the simulator's true position at a run's sample times and add "
+        "'truth' to RUN_DIR/metrics.json: position error against truth (rms, max), the "
+        "estimate's error against truth, true heights. PX4: vehicle_local_position_groundtruth "
+        "from the flight's ULog (--ulog). ArduPilot SITL: SIM_STATE from the run's own "
+        "mavlink.tlog (no --ulog).",
+        epilog="examples:\n"
+        "  adrc-companion truth runs/px4-helix --ulog WORKDIR/log/2026-12-21/18_45_13.ulg\n"
+        "  adrc-companion truth runs/arducopter-helix      # SIM_STATE in runs/.../mavlink.tlog",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    t.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run folder of `fly`")
+    t.add_argument("--ulog", type=Path, metavar="FILE.ulg", help="PX4's ULog of the flight")
+    t.add_argument("--json", action="store_true", help="print the section as JSON")
     return p
+
+
+def _truth(args: argparse.Namespace) -> int:
+    from .experiments.truth import TruthError, add_truth, format_truth
+
+    try:
+        section = add_truth(args.run_dir, args.ulog)
+    except TruthError as exc:
+        print(f"adrc-companion truth: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(section, indent=2) if args.json else format_truth(section))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.command == "truth":  # no config: it reads a finished run
+        return _truth(args)
     try:
         cfg = override(load_config(args.config), parse_set(args.set))
     except ConfigError as exc:

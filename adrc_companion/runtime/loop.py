@@ -346,10 +346,13 @@ class Flight:
         link, o = self.link, self.opts
         ids = {n: getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in
                ("ODOMETRY", "ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION",
-                "HIGHRES_IMU", "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE")}  # fmt: skip
+                "HIGHRES_IMU", "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE",
+                "SIM_STATE", "GPS_GLOBAL_ORIGIN")}  # fmt: skip
         rate = o.rate_hz
         if self.autopilot == ARDUPILOT:
             plan = {"ATTITUDE": rate, "LOCAL_POSITION_NED": rate, "ODOMETRY": -1}
+            # SITL's truth and the EKF origin, for `adrc-companion truth` (tlog only).
+            plan.update({"SIM_STATE": 50.0, "GPS_GLOBAL_ORIGIN": 1.0})
         elif o.lockstep:
             plan = {"ATTITUDE": -1, "LOCAL_POSITION_NED": -1, "ODOMETRY": 0}
         else:

@@ -1,0 +1,196 @@
+"""The companion flown against real firmware: PX4 1.15 SIH and ArduCopter 4.5.7 SITL
+(``../shared/autopilots``; marker ``autopilot``).
+
+Each firmware boots once for this module (both at the same time, in threads: PX4 SIH uses
+~13 % of a core, ArduCopter less) on an instance number picked free from 3 up, and serves
+two flights in a row: ``adrc-companion fly --output attitude`` as a child process (connect,
+arm, take-off, the trajectory, land, disarm), each with its run folder's ``metrics.json``
+and its ``truth`` (``adrc-companion truth``: PX4's ULog ground truth, ArduPilot's SIM_STATE
+in the run's tlog).
+
+Required or skipped: with ``ADRC_AUTOPILOTS`` set (``.ci/run`` sets it whenever
+``../shared/autopilots`` exists) a missing or broken launcher FAILS these tests; without
+it, a launcher absent from ``<repo>/../shared/autopilots`` skips them with the reason. A
+launcher present but failing to boot fails either way.
+
+Measured here on 2026-12-21 (2 shared cores, other PX4 and ArduCopter instances running;
+rms of the 3-D position error over the trajectory part):
+
+| firmware, flight | rms vs estimate | rms vs truth (x, y, z) | estimate - truth (z) | true top |
+|---|---|---|---|---|
+| PX4 SIH, helix 20 s | 0.39 m | 1.87 m (0.32, 0.31, 1.82) | 1.75 m (1.74) | 4.9 m |
+| PX4 SIH, hover 8 s | 0.44 m | 2.76 m (0.27, 0.45, 2.71) | 2.56 m (2.55) | 4.3 m |
+| ArduCopter, helix 20 s | 0.037 m | 0.060 m (0.035, 0.037, 0.032) | 0.032 m (0.022) | 1.75 m |
+| ArduCopter, hover 8 s | 0.022 m | 0.040 m (0.020, 0.032, 0.011) | 0.024 m (0.011) | 1.01 m |
+
+PX4 flies with a limit cycle (attitude command 0.51-0.56 rad at 1.1-1.25 Hz) and EKF2's
+height leaves the truth by up to ~3 m in flight (baro and the range sensor in the same ULog
+follow the truth; EKF2 does not): the vehicle truly climbs to ~4 m for a 1 m reference.
+
+Bounds asserted: PX4 rms vs estimate < 1.0 m, horizontal rms vs truth < 1.0 m, horizontal
+estimate error < 0.5 m (EKF2's height is not bounded here: 0.4-3 m from truth in SIH);
+ArduCopter rms vs estimate < 0.15 m, vs truth < 0.3 m, estimate - truth < 0.2 m. Both: the
+vehicle truly rose >= 0.6 m above where it engaged, came back to within 0.3 m of its
+pre-flight true height, and reports disarmed after the companion's exit 0.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from pathlib import Path
+
+import firmware
+import pytest
+from companion_helpers import Companion, finish, stop
+
+from adrc_companion.experiments.truth import add_truth, read_ulog
+
+pytestmark = [pytest.mark.autopilot, pytest.mark.network, pytest.mark.slow]
+
+#: Companion bounds (s): compile (first run, ~20 s) + connect + take-off + flight + landing.
+FLIGHT_TIMEOUT_S = 300.0
+RATE_HZ = "250"
+#: (trajectory, duration s) flown on each firmware, in order, on the same instance.
+FLIGHTS = (("helix", 20.0), ("hover", 8.0))
+BOUNDS = {
+    # rms vs estimate, horizontal rms vs truth, estimate-truth (PX4: horizontal; AC: 3-D)
+    "px4": {"rms": 1.0, "truth_rms": 1.0, "estimate": 0.5},
+    "arducopter": {"rms": 0.15, "truth_rms": 0.3, "estimate": 0.2},
+}
+MIN_CLIMB_M = 0.6
+LANDED_WITHIN_M = 0.3
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+
+
+class Booted:
+    """One firmware booting on a thread: ``get()`` waits (bounded by the launchers' own
+    ready timeouts) and returns it or raises what the boot raised."""
+
+    def __init__(self, kind: str, base: Path) -> None:
+        self.kind, self.fw, self.error = kind, None, None
+        self.thread = threading.Thread(target=self._run, args=(base,), daemon=True)
+
+    def _run(self, base: Path) -> None:
+        try:
+            start = firmware.start_px4 if self.kind == "px4" else firmware.start_arducopter
+            self.fw = start(base=base)
+        except BaseException as exc:  # handed to the test that asks
+            self.error = exc
+
+    def get(self) -> firmware.Firmware:
+        self.thread.join(firmware.PX4_READY_TIMEOUT_S + 60.0)
+        if self.error is not None:
+            raise self.error
+        if self.fw is None:
+            raise firmware.FirmwareError(f"{self.kind}: boot did not finish in time")
+        return self.fw
+
+
+def _missing(kind: str) -> str | None:
+    try:
+        firmware.find_launcher(kind)
+    except firmware.FirmwareMissing as exc:
+        return str(exc)
+    return None
+
+
+@pytest.fixture(scope="module")
+def booting(tmp_path_factory):
+    """Both firmwares booting in parallel; every one started is stopped at teardown."""
+    base = tmp_path_factory.mktemp("firmware")
+    boots = {}
+    for kind in ("px4", "arducopter"):
+        if _missing(kind) is None:
+            boots[kind] = Booted(kind, base)
+            boots[kind].thread.start()
+    try:
+        yield boots
+    finally:
+        for boot in boots.values():
+            boot.thread.join(firmware.PX4_READY_TIMEOUT_S + 60.0)
+            if boot.fw is not None:
+                boot.fw.stop()
+
+
+def _firmware(booting, kind: str) -> firmware.Firmware:
+    why = _missing(kind)
+    if why is not None:
+        if firmware.required():
+            pytest.fail(f"{why}; ${firmware.ENV_DIR} is set, so the firmware tests are required")
+        pytest.skip(f"{why}; set ${firmware.ENV_DIR} to the folder of the builds")
+    return booting[kind].get()
+
+
+def fly(fw: firmware.Firmware, folder: Path, trajectory: str, duration: float):
+    proc = Companion(
+        "fly", "--connect", fw.url, "--output", "attitude", "--trajectory", trajectory,
+        "--duration", str(duration), "--rate", RATE_HZ, "--log", str(folder),
+    )  # fmt: skip
+    seen: list[str] = []
+    try:
+        code = finish(proc, FLIGHT_TIMEOUT_S, seen)
+    finally:
+        stop(proc)
+    return code, seen
+
+
+def ulog_of(fw: firmware.Firmware, folder: Path) -> Path:
+    """The ULog of ``fw`` covering the run in ``folder`` (the newest that does)."""
+    import numpy as np
+
+    with np.load(folder / "log.npz") as z:
+        t0, t1 = float(z["t"][0]), float(z["t"][-1])
+    for path in reversed(fw.ulogs()):
+        truth = read_ulog(path)
+        if truth.t[0] <= t0 and truth.t[-1] >= t1:
+            return path
+    raise AssertionError(f"no ULog in {fw.workdir / 'log'} covers {t0:.1f}..{t1:.1f} s")
+
+
+@pytest.mark.parametrize("kind", ["px4", "arducopter"])
+@pytest.mark.parametrize(("trajectory", "duration"), FLIGHTS)
+def test_fly_real_firmware(booting, kind, trajectory, duration, tmp_path):
+    fw = _firmware(booting, kind)
+    assert fw.alive(), f"{kind} died before the flight:\n{fw.console_tail()}"
+    folder = tmp_path / f"{kind}-{trajectory}"
+    code, seen = fly(fw, folder, trajectory, duration)
+    text = "\n".join(seen)
+    assert code == 0, f"exit {code}:\n{text[-3000:]}\n--- {kind} console:\n{fw.console_tail()}"
+    assert "disarmed" in text, text[-2000:]
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics["companion"]["autopilot"] == ("px4" if kind == "px4" else "ardupilot")
+
+    truth = add_truth(folder, ulog_of(fw, folder) if kind == "px4" else None)
+    saved = json.loads((folder / "metrics.json").read_text())["truth"]
+    assert saved == json.loads(json.dumps(truth))
+    summary = {
+        "rms": metrics["rms_error_m"], "truth_rms": truth["rms_error_m"],
+        "truth_axes": truth["rms_error_axis_m"], "estimate": truth["estimate_rms_m"],
+        "estimate_axes": truth["estimate_rms_axis_m"], "height": truth["height_m"],
+        "clock": truth["clock_check_m"], "osc": metrics["attitude_oscillation"],
+    }  # fmt: skip
+    print(f"{kind} {trajectory}: {json.dumps(summary)}")
+
+    b = BOUNDS[kind]
+    assert truth["rows_covered"] >= 0.95 * truth["rows"] > 0, truth
+    assert metrics["rms_error_m"] < b["rms"], summary
+    h = truth["height_m"]
+    # From the truth before the flight (ArduCopter's NAV_TAKEOFF climbs before the first row).
+    assert h["max"] - h["source_first"] >= MIN_CLIMB_M, f"never climbed (truth): {summary}"
+    assert abs(h["source_last"] - h["source_first"]) < LANDED_WITHIN_M, f"not down: {summary}"
+    ex, ey, _ = truth["rms_error_axis_m"]
+    if kind == "px4":
+        # The run's t is PX4's boot clock: the logged estimate equals the ULog's own.
+        assert truth["clock_check_m"] < 0.05, summary
+        assert math.hypot(ex, ey) < b["truth_rms"], summary
+        sx, sy, _ = truth["estimate_rms_axis_m"]
+        assert math.hypot(sx, sy) < b["estimate"], summary
+    else:
+        assert truth["rms_error_m"] < b["truth_rms"], summary
+        assert truth["estimate_rms_m"] < b["estimate"], summary
+
+    hb = fw.heartbeat(10.0)
+    assert hb is not None, f"{kind}: no HEARTBEAT after the flight"
+    assert not hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED, f"{kind} still armed after exit 0"
