@@ -45,7 +45,7 @@ import firmware
 import pytest
 from companion_helpers import Companion, finish, stop
 
-from adrc_companion.experiments.truth import add_truth, read_ulog
+from adrc_companion.experiments.truth import TruthError, add_truth, read_ulog
 
 pytestmark = [pytest.mark.autopilot, pytest.mark.network, pytest.mark.slow]
 
@@ -60,6 +60,7 @@ BOUNDS = {
     "arducopter": {"rms": 0.15, "truth_rms": 0.3, "estimate": 0.2},
 }
 MIN_CLIMB_M = 0.6
+ULOG_WAIT_S = 20.0
 LANDED_WITHIN_M = 0.3
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 
@@ -137,16 +138,34 @@ def fly(fw: firmware.Firmware, folder: Path, trajectory: str, duration: float):
 
 
 def ulog_of(fw: firmware.Firmware, folder: Path) -> Path:
-    """The ULog of ``fw`` covering the run in ``folder`` (the newest that does)."""
+    """The ULog of ``fw`` covering the run in ``folder`` (the newest that does). PX4 logs
+    from boot to the first disarm, then from each arming to its disarm; its logger closes
+    a flight's file a moment after the disarm, so wait for it (bounded)."""
+    import time
+
     import numpy as np
 
     with np.load(folder / "log.npz") as z:
         t0, t1 = float(z["t"][0]), float(z["t"][-1])
-    for path in reversed(fw.ulogs()):
-        truth = read_ulog(path)
-        if truth.t[0] <= t0 and truth.t[-1] >= t1:
-            return path
-    raise AssertionError(f"no ULog in {fw.workdir / 'log'} covers {t0:.1f}..{t1:.1f} s")
+    spans = []
+    deadline = time.monotonic() + ULOG_WAIT_S
+    while True:
+        spans = []
+        for path in reversed(fw.ulogs()):
+            try:
+                truth = read_ulog(path)
+            except TruthError as exc:  # still being written
+                spans.append((path.name, str(exc)[:80]))
+                continue
+            spans.append((path.name, f"{truth.t[0]:.1f}..{truth.t[-1]:.1f}"))
+            # A ULog after the first starts at the arming, ~1 s after the first row (the
+            # setpoints stream before OFFBOARD and arming); the track rows must be covered.
+            if truth.t[0] <= t0 + 5.0 and truth.t[-1] >= t1:
+                return path
+        if time.monotonic() > deadline:
+            break
+        time.sleep(1.0)
+    raise AssertionError(f"no ULog in {fw.workdir / 'log'} covers {t0:.1f}..{t1:.1f} s: {spans}")
 
 
 @pytest.mark.parametrize("kind", ["px4", "arducopter"])
