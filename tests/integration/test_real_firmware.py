@@ -16,19 +16,20 @@ launcher present but failing to boot fails either way.
 Measured here on 2026-12-21 (2 shared cores, other PX4 and ArduCopter instances running;
 rms of the 3-D position error over the trajectory part):
 
-| firmware, flight | rms vs estimate | rms vs truth (x, y, z) | estimate - truth (z) | true top |
-|---|---|---|---|---|
-| PX4 SIH, helix 20 s | 0.39 m | 1.87 m (0.32, 0.31, 1.82) | 1.75 m (1.74) | 4.9 m |
-| PX4 SIH, hover 8 s | 0.44 m | 2.76 m (0.27, 0.45, 2.71) | 2.56 m (2.55) | 4.3 m |
-| ArduCopter, helix 20 s | 0.037 m | 0.060 m (0.035, 0.037, 0.032) | 0.032 m (0.022) | 1.75 m |
-| ArduCopter, hover 8 s | 0.022 m | 0.040 m (0.020, 0.032, 0.011) | 0.024 m (0.011) | 1.01 m |
+| flight (two runs) | rms vs estimate | rms vs truth | estimate - truth |
+|---|---|---|---|
+| PX4 SIH, helix 20 s | 0.39, 0.57 m | 1.87, 1.90 m | 1.75, 1.72 m (z 1.74, 1.71) |
+| PX4 SIH, hover 8 s | 0.44, 0.51 m | 2.76, 0.75 m | 2.56, 0.35 m (z 2.55, 0.27) |
+| ArduCopter, helix 20 s | 0.037, 0.037 m | 0.060, 0.060 m | 0.032, 0.031 m |
+| ArduCopter, hover 8 s | 0.022, 0.016 m | 0.040, 0.036 m | 0.024, 0.024 m |
 
-PX4 flies with a limit cycle (attitude command 0.51-0.56 rad at 1.1-1.25 Hz) and EKF2's
-height leaves the truth by up to ~3 m in flight (baro and the range sensor in the same ULog
-follow the truth; EKF2 does not): the vehicle truly climbs to ~4 m for a 1 m reference.
+(per axis: docs/companion.md). PX4 flies with a limit cycle (attitude command 0.46-0.56 rad
+at 1.1-1.25 Hz) and EKF2's height leaves the truth by 0.3-2.7 m in flight, from run to run
+(baro and the range sensor in the same ULog follow the truth; EKF2 does not): the vehicle
+truly climbed to 4.9 m for the helix's top and 4.3 m for a 1 m hover in run 1.
 
 Bounds asserted: PX4 rms vs estimate < 1.0 m, horizontal rms vs truth < 1.0 m, horizontal
-estimate error < 0.5 m (EKF2's height is not bounded here: 0.4-3 m from truth in SIH);
+estimate error < 0.5 m (EKF2's height is not bounded here);
 ArduCopter rms vs estimate < 0.15 m, vs truth < 0.3 m, estimate - truth < 0.2 m. Both: the
 vehicle truly rose >= 0.6 m above where it engaged, came back to within 0.3 m of its
 pre-flight true height, and reports disarmed after the companion's exit 0.
