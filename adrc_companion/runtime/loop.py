@@ -390,12 +390,11 @@ class Flight:
 
     def _request_streams(self) -> None:
         link, o = self.link, self.opts
-        ids = {n: getattr(mavlink, f"MAVLINK_MSG_ID_{n}") for n in
-               ("ODOMETRY", "ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "HIGHRES_IMU",
-                "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE", "SYS_STATUS")}  # fmt: skip
         rate = o.rate_hz
         if self.autopilot == ARDUPILOT:
             plan = {"ATTITUDE": rate, "LOCAL_POSITION_NED": rate, "ODOMETRY": -1}
+            # SITL's truth and the EKF origin, for `adrc-companion truth` (tlog only).
+            plan.update({"SIM_STATE": 50.0, "GPS_GLOBAL_ORIGIN": 1.0})
         elif o.lockstep:
             plan = {"ATTITUDE": -1, "LOCAL_POSITION_NED": -1, "ODOMETRY": 0}
         else:
@@ -403,7 +402,7 @@ class Flight:
         plan.update({"ATTITUDE_QUATERNION": -1, "HIGHRES_IMU": -1, "GLOBAL_POSITION_INT": 5.0,
                      "EXTENDED_SYS_STATE": 10.0, "SYS_STATUS": 2.0})  # fmt: skip
         for name, hz in plan.items():
-            link.message_interval(ids[name], hz)
+            link.message_interval(getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), hz)
 
     def _on_message(self, msg: Any, received: float) -> None:
         if msg.get_type() == "SYS_STATUS":
