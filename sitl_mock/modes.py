@@ -46,12 +46,14 @@ ARDUPILOT_MODES: dict[Mode, int] = {
     Mode.ACRO: 1,
     Mode.ALTCTL: 2,
     Mode.OFFBOARD: 4,
-    Mode.HOLD: 5,
+    Mode.HOLD: 17,  # BRAKE: holds the position without sticks, as the mock's HOLD does
     Mode.RTL: 6,
     Mode.LAND: 9,
     Mode.POSCTL: 16,
     Mode.TAKEOFF: 4,
 }
+#: Other ArduCopter numbers the mock takes: LOITER, with no sticks, holds as BRAKE does.
+ARDUPILOT_ALIASES = {5: Mode.HOLD}
 
 
 def px4_custom_mode(mode: Mode) -> int:
@@ -80,5 +82,6 @@ def custom_mode(flavour: str, mode: Mode) -> int:
 def mode_from_custom(flavour: str, value: int) -> Mode | None:
     """Decode SET_MODE.custom_mode (PX4's 32-bit packing or ArduCopter's number)."""
     if flavour == "ardupilot":
-        return next((m for m, n in ARDUPILOT_MODES.items() if n == value), None)
+        found = next((m for m, n in ARDUPILOT_MODES.items() if n == value), None)
+        return found or ARDUPILOT_ALIASES.get(value)
     return px4_mode_from((value >> 16) & 0xFF, (value >> 24) & 0xFF)

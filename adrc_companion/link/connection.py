@@ -66,8 +66,9 @@ PX4_MODE_NAMES = {
     (7, 0): "STABILIZED",
 }
 #: ArduCopter mode numbers the companion uses.
-COPTER_GUIDED, COPTER_LOITER, COPTER_LAND, COPTER_BRAKE = 4, 5, 9, 17
-COPTER_MODE_NAMES = {0: "STABILIZE", 2: "ALT_HOLD", 4: "GUIDED", 5: "LOITER", 6: "RTL", 9: "LAND"}
+COPTER_GUIDED, COPTER_LAND, COPTER_BRAKE = 4, 9, 17
+COPTER_MODE_NAMES = {0: "STABILIZE", 2: "ALT_HOLD", 4: "GUIDED", 5: "LOITER", 6: "RTL", 9: "LAND",
+                     17: "BRAKE"}  # fmt: skip
 
 
 class LinkError(Exception):

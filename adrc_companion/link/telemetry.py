@@ -10,6 +10,15 @@ Sources, best first:
 
 When ODOMETRY has been seen within the last ``odometry_hold_s`` of data time, the other
 messages do not make samples (two sources would interleave timestamps).
+
+ArduPilot sends ATTITUDE and LOCAL_POSITION_NED of one scheduler loop with the same
+``time_boot_ms``, the attitude first. Once a position has been seen to follow its
+attitude, an attitude waits for its position (a sample of one loop, not the attitude with
+the previous loop's position, whose age would vary with the loops skipped). Its
+``time_boot_ms`` is whole milliseconds of a loop running at, say, 400 Hz: 2, 3 or 5 ms
+apart for 2.5 ms loops. With ``loop_period_us`` set (ArduPilot's SCHED_LOOP_RATE) the
+sample time is put back on the loop's grid (``LoopClock``), so the controller steps on
+the true intervals.
 """
 
 from __future__ import annotations
@@ -54,11 +63,16 @@ class Sample:
 class TelemetryDecoder:
     """Feed every message to ``feed``; complete samples queue in ``samples`` (bounded)."""
 
-    def __init__(self, odometry_hold_s: float = 0.5) -> None:
+    def __init__(self, odometry_hold_s: float = 0.5, loop_period_us: float | None = None) -> None:
         self.samples: deque[Sample] = deque(maxlen=64)
         self.odometry_hold_s = odometry_hold_s
         self._last_odom_t = -math.inf
         self._position: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._position_ms = -1
+        self._pending: tuple[Any, float] | None = None  # an attitude waiting for its position
+        self._emitted_ms = -1
+        self._position_follows = False
+        self.clock = LoopClock(loop_period_us)
         self.landed_state: int | None = None
         self.superseded: list[Sample] = []
         self.rejected = 0
@@ -73,9 +87,10 @@ class TelemetryDecoder:
                 np.array([msg.x, msg.y, msg.z], dtype=float),
                 np.array([msg.vx, msg.vy, msg.vz], dtype=float),
             )
-            return None
+            self._position_ms = msg.time_boot_ms
+            return self._position_arrived(msg.time_boot_ms)
         if kind in ("ATTITUDE", "ATTITUDE_QUATERNION"):
-            return self._attitude(msg, received)
+            return self._attitude_arrived(msg, received)
         if kind == "EXTENDED_SYS_STATE":
             self.landed_state = msg.landed_state
         return None
@@ -107,8 +122,25 @@ class TelemetryDecoder:
         self._last_odom_t = t
         return self._push(Sample(t, int(msg.time_usec), state, received, "ODOMETRY"))
 
+    def _position_arrived(self, ms: int) -> Sample | None:
+        pending, self._pending = self._pending, None
+        if pending is not None and pending[0].time_boot_ms == ms:
+            return self._attitude(*pending)
+        if ms == self._emitted_ms:
+            self._position_follows = True  # this loop's sample went out with the old position
+        return None
+
+    def _attitude_arrived(self, msg: Any, received: float) -> Sample | None:
+        self._pending = None  # its position never came: superseded by this newer attitude
+        if self._position_follows and self._position_ms != msg.time_boot_ms:
+            self._pending = (msg, received)
+            return None
+        return self._attitude(msg, received)
+
     def _attitude(self, msg: Any, received: float) -> Sample | None:
-        t = msg.time_boot_ms * 1e-3
+        self._emitted_ms = msg.time_boot_ms
+        t_us = self.clock.time_us(int(msg.time_boot_ms))
+        t = t_us * 1e-6
         if self._position is None or t - self._last_odom_t < self.odometry_hold_s:
             return None
         if msg.get_type() == "ATTITUDE":
@@ -118,9 +150,8 @@ class TelemetryDecoder:
         rates = np.array([msg.rollspeed, msg.pitchspeed, msg.yawspeed], dtype=float)
         t_pos, pos, vel = self._position
         state = frames.state_from_ned(pos, vel, euler, rates)
-        return self._push(
-            Sample(t, int(msg.time_boot_ms) * 1000, state, received, msg.get_type(), t - t_pos)
-        )
+        age = msg.time_boot_ms * 1e-3 - t_pos  # on the stamps: both are the autopilot's
+        return self._push(Sample(t, t_us, state, received, msg.get_type(), age))
 
     def next_in_time(self, now: float, window_s: float) -> Sample | None:
         """The oldest queued sample that can still be answered within ``window_s`` of its
@@ -139,3 +170,26 @@ class TelemetryDecoder:
     def next(self) -> Sample | None:
         """The oldest queued sample (lockstep answers each one)."""
         return self.samples.popleft() if self.samples else None
+
+
+class LoopClock:
+    """Millisecond stamps of a loop with period ``period_us`` -> times on the loop's grid.
+
+    A stamp ``ms`` means the loop ran within [ms, ms + 1) ms. The time kept is the last
+    one plus a whole number of periods, moved into that window when it has left it (so the
+    grid follows the autopilot's clock and never strays by more than a millisecond);
+    without a period (or on the first stamp) the stamp itself."""
+
+    def __init__(self, period_us: float | None = None) -> None:
+        self.period_us = period_us
+        self._last_us: float | None = None
+
+    def time_us(self, ms: int) -> int:
+        raw = ms * 1000
+        if self.period_us is None or self._last_us is None or raw < self._last_us - 1000:
+            t = float(raw)
+        else:
+            steps = max(1, round((raw + 500 - self._last_us) / self.period_us))
+            t = min(max(self._last_us + steps * self.period_us, raw), raw + 999)
+        self._last_us = t
+        return round(t)

@@ -9,12 +9,14 @@ from pathlib import Path
 from sitl_mock.scheduling import add_loop_arguments
 
 from ..config import add_config_arguments
+from ..link.ardupilot import GCS_FAILSAFE_ACTIONS
 
 FLY_EPILOG = """examples:
   adrc-companion fly --connect udpin:0.0.0.0:14540                      # PX4 SITL / sitl-mock
   adrc-companion fly --connect udpin:0.0.0.0:14540 --output attitude --trajectory hover
   adrc-companion fly --connect /dev/ttyACM0,921600 --output attitude --rate 250
   adrc-companion fly --connect udpin:127.0.0.1:14540 --lockstep        # sitl-mock --lockstep
+  adrc-companion fly --connect tcp:127.0.0.1:5760 --gcs-failsafe land  # ArduCopter SITL
 exit codes: 0 flown and landed (also after Ctrl-C / SIGTERM), 1 the autopilot refused,
 2 usage or connection error, 3 another client took control, 4 persistent fault (HOLD asked),
 5 internal error (HOLD asked, traceback on stderr, run folder written)
@@ -73,6 +75,19 @@ def add_parsers(sub) -> None:
         help="a fault lasting S s -> ask the autopilot to hold (default 1)",
     )
     f.add_argument("--controller", default="Proposed", help="Proposed or ADRC")
+    f.add_argument(
+        "--gcs-failsafe",
+        choices=tuple(GCS_FAILSAFE_ACTIONS),
+        help="ArduPilot: make the companion the vehicle's GCS (SYSID_MYGCS) and set "
+        "FS_GCS_ENABLE to this action, taken when the companion's HEARTBEAT stops",
+    )
+    f.add_argument(
+        "--gcs-failsafe-timeout",
+        type=float,
+        default=3.0,
+        metavar="S",
+        help="FS_GCS_TIMEOUT with --gcs-failsafe, 2..120 s (default 3)",
+    )
     add_loop_arguments(f, "telemetry")
     f.add_argument("--inject-nan-at", type=float, help=argparse.SUPPRESS)  # test hook
     f.add_argument("--inject-error-at", type=float, help=argparse.SUPPRESS)  # test hook
@@ -120,6 +135,7 @@ def run_fly(cfg, args) -> int:
         takeoff_s=args.takeoff, stale_s=args.stale_timeout, hold_after_s=args.hold_after,
         inject_nan_at=args.inject_nan_at, inject_error_at=args.inject_error_at,
         rt_priority=args.rt_priority, busy_poll=args.busy_poll,
+        gcs_failsafe=args.gcs_failsafe, gcs_failsafe_timeout_s=args.gcs_failsafe_timeout,
     )  # fmt: skip
     try:
         from ..link.connection import LinkError, parse_url

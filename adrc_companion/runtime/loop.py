@@ -51,6 +51,8 @@ from .. import frames
 from ..config import Config
 from ..control.baselines import CONTROLLERS
 from ..control.cascade import COLUMN, CascadeController, external_vertical
+from ..control.rate_target import IntegratedTarget
+from ..link import ardupilot as ap
 from ..link import connection as conn_mod
 from ..link import setpoints as sp
 from ..link.connection import ARDUPILOT, PX4, Link, LinkError, mode_name
@@ -63,6 +65,9 @@ WARMUP_S = 1.1
 #: Gain (1/s) of the attitude error in the ``rates`` output and of the altitude error in
 #: ArduPilot's climb-rate thrust.
 RATE_OUTPUT_GAIN, CLIMB_GAIN = 6.0, 1.0
+#: 1/s: how fast the model of ArduCopter's integrated attitude target (rates output) is
+#: pulled towards the measured attitude (``control.rate_target``).
+RATE_TARGET_LEAK = 0.5
 #: ArduPilot's GUIDED take-off must reach the height within this many seconds of data time
 #: plus height / TAKEOFF_MIN_SPEED (m/s), else the companion lands.
 TAKEOFF_TIMEOUT_S, TAKEOFF_MIN_SPEED = 10.0, 0.25
@@ -106,6 +111,8 @@ class FlyOptions:
     land_timeout_s: float = 60.0
     rt_priority: int = 0  # SCHED_FIFO priority of the loop (0: the normal scheduler)
     busy_poll: bool = False  # wait for telemetry spinning, not asleep (one CPU busy)
+    gcs_failsafe: str | None = None  # ArduPilot: FS_GCS_ENABLE action on our HEARTBEAT's loss
+    gcs_failsafe_timeout_s: float = 3.0
     inject_nan_at: float | None = None  # test hook: NaN torque from this flight time (s)
     inject_error_at: float | None = None  # test hook: an exception in the loop at this time (s)
     quiet: bool = False
@@ -156,6 +163,11 @@ class Flight:
         if not 250.0 <= opts.rate_hz <= 1000.0 and not opts.lockstep:
             raise FlightError(f"--rate {opts.rate_hz:g} out of range 250..1000 Hz", EXIT_USAGE)
         self.cfg, self.opts = cfg, opts
+        if opts.gcs_failsafe is not None:
+            try:
+                ap.failsafe_wanted(opts.gcs_failsafe, opts.gcs_failsafe_timeout_s, 1)
+            except ValueError as exc:
+                raise FlightError(str(exc), EXIT_USAGE) from None
         try:
             self.trajectory = make_trajectory(
                 opts.trajectory, cfg.experiments.tracking.yaw, opts.duration
@@ -185,6 +197,7 @@ class Flight:
         self.params: dict[str, float] = {}
         self.climb_semantics = False
         self.angle_boost = False
+        self.rate_target: IntegratedTarget | None = None  # ArduCopter's rates: its target
         self._takeoff_since_us: int | None = None
         self.plan: FlightPlan | None = None
         self.engage_us: int | None = None
@@ -243,6 +256,8 @@ class Flight:
         if "MOCK_THR_FS" in self.params or kind == ARDUPILOT:
             self.params.update(link.read_params(names, timeout=2.0))
         link.wait(lambda: link.autopilot_version is not None, 1.0)
+        if kind == ARDUPILOT and "MOCK_THR_FS" not in self.params:
+            self._ardupilot_setup()
         self._choose_output()
         self.norm = sp.Normalisation.from_params(
             self.params, self.mass * self.gravity, self.torque_max, self.thrust_max
@@ -255,6 +270,37 @@ class Flight:
             f"full scale {self.norm.thrust.full_scale:.2f} N ({self.norm.source}), "
             f"{'lockstep' if o.lockstep else f'{o.rate_hz:g} Hz'}"
         )
+
+    def _ardupilot_setup(self) -> None:
+        """ArduCopter: sample times on its loop's grid, and the failsafe for the companion's
+        death (``link.ardupilot``): set with ``--gcs-failsafe``, else a warning."""
+        link, o = self.link, self.opts
+        self.params.update(link.read_params([ap.LOOP_RATE_PARAM, *ap.FAILSAFE_PARAMS], 2.0))
+        self.decoder.clock.period_us = ap.loop_period_us(self.params)
+        sysid = conn_mod.SOURCE_SYSTEM
+        if o.gcs_failsafe is not None:
+            for name, value in ap.failsafe_wanted(o.gcs_failsafe, o.gcs_failsafe_timeout_s,
+                                                  sysid).items():  # fmt: skip
+                if self.params.get(name) != value:
+                    if not link.set_param(name, value, integer=name != "FS_GCS_TIMEOUT"):
+                        raise FlightError(f"--gcs-failsafe: could not set {name} = {value:g}",
+                                          EXIT_USAGE)  # fmt: skip
+                    self.params[name] = value
+            self.say(
+                f"GCS failsafe: ArduCopter takes {o.gcs_failsafe} (FS_GCS_ENABLE = "
+                f"{ap.GCS_FAILSAFE_ACTIONS[o.gcs_failsafe]}) when the companion's HEARTBEAT "
+                f"(system {sysid} = SYSID_MYGCS) stops for {o.gcs_failsafe_timeout_s:g} s"
+            )
+            return
+        why = ap.failsafe_state(self.params, sysid)
+        if why is not None:
+            guid = self.params.get("GUID_TIMEOUT", 3.0)
+            self.say(
+                f"warning: no failsafe acts if the companion dies ({why}): ArduCopter keeps "
+                f"the last setpoint for GUID_TIMEOUT = {guid:g} s, then holds its altitude but "
+                "not its position, GUIDED and armed. --gcs-failsafe land (or rtl, brake-land) "
+                "makes its GCS failsafe act when the companion's HEARTBEAT stops"
+            )
 
     def _version_text(self) -> str:
         v = self.link.autopilot_version if self.link else None
@@ -290,6 +336,8 @@ class Flight:
             )
         if self.autopilot == ARDUPILOT and self.output != "actuator":
             self._choose_thrust_semantics()
+        if self.autopilot == ARDUPILOT and self.output == "rates" and not mock:
+            self.rate_target = IntegratedTarget(RATE_TARGET_LEAK)
 
     def _choose_thrust_semantics(self) -> None:
         """ArduCopter: GUID_OPTIONS bit 3 decides what SET_ATTITUDE_TARGET.thrust means."""
@@ -349,6 +397,7 @@ class Flight:
                 "HIGHRES_IMU", "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE")}  # fmt: skip
         rate = o.rate_hz
         if self.autopilot == ARDUPILOT:
+            rate = ap.telemetry_rate(self.params, rate)
             plan = {"ATTITUDE": rate, "LOCAL_POSITION_NED": rate, "ODOMETRY": -1}
         elif o.lockstep:
             plan = {"ATTITUDE": -1, "LOCAL_POSITION_NED": -1, "ODOMETRY": 0}
@@ -556,7 +605,8 @@ class Flight:
             if self.autopilot == PX4:
                 link.set_px4_mode(4, 3)
             else:
-                link.set_copter_mode(conn_mod.COPTER_LOITER)
+                # BRAKE holds without RC; LOITER follows the throttle stick (SITL's: down)
+                link.set_copter_mode(conn_mod.COPTER_BRAKE)
 
     def _command_of(self, what: str) -> int:
         return {
@@ -660,6 +710,7 @@ class Flight:
             self.plan = FlightPlan(self.trajectory, start, self.opts.takeoff_s)
             ref, rate = self.plan(0.0)
             self.ctrl.reset(s.state, ref, rate)
+            self._relearn_hover()
             self.say(
                 f"flying: take-off {self.plan.takeoff_s:.1f} s, then {self.trajectory.name} "
                 f"for {self.plan.duration:.1f} s (t0 = {s.t:.3f} s)"
@@ -745,13 +796,42 @@ class Flight:
             return sp.attitude_message(mav, s.t_us, q, thrust, target), values, saturated, fault
         att_ref = internals[COLUMN["att_ref_phi"] : COLUMN["att_ref_phi"] + 3]
         rate_ref = internals[COLUMN["rate_ref_phi"] : COLUMN["rate_ref_phi"] + 3]
-        err = att_ref - s.state[6:9]
+        base = self._rates_base(s)
+        err = att_ref - base
         err[2] = math.atan2(math.sin(err[2]), math.cos(err[2]))
         euler_rate = rate_ref + RATE_OUTPUT_GAIN * err
-        rates = frames.rates_frd_from_paper(float(s.state[6]), float(s.state[7]), euler_rate)
+        rates = frames.rates_frd_from_paper(float(base[0]), float(base[1]), euler_rate)
+        if self.rate_target is not None:
+            self.rate_target.hold(euler_rate)
         values = np.array([thrust, *rates])
         fault = safety.check_command(np.array([thrust_n, *euler_rate]), values, ok, tilt)
         return sp.rates_message(mav, s.t_us, rates, thrust, target), values, saturated, fault
+
+    def _relearn_hover(self) -> None:
+        """ArduCopter sending thrust (GUID_OPTIONS bit 3): MOT_THST_HOVER again, now that its
+        own take-off has hovered (MOT_HOVER_LEARN updates it in flight). With the value read
+        on the ground (0.39 against 0.35 learned in SITL) the z law settled at a thrust 10 %
+        off and the tilt for a given acceleration 13 % too large: a 0.25 rad, 1.7 Hz cycle."""
+        if self.autopilot != ARDUPILOT or self.climb_semantics or "MOCK_THR_FS" in self.params:
+            return
+        if self.output == "actuator":
+            return
+        self.link.params.pop("MOT_THST_HOVER", None)
+        got = self.link.read_params(["MOT_THST_HOVER"], timeout=1.0)
+        if "MOT_THST_HOVER" in got and got["MOT_THST_HOVER"] != self.params.get("MOT_THST_HOVER"):
+            self.params.update(got)
+            self.norm = sp.Normalisation.from_params(
+                self.params, self.mass * self.gravity, self.torque_max, self.thrust_max
+            )
+            self.say(f"MOT_THST_HOVER learnt in flight: {got['MOT_THST_HOVER']:.3f}")
+
+    def _rates_base(self, s: Sample) -> np.ndarray:
+        """The attitude the rates output closes its error on: the measured one (PX4, the
+        mock: their rate loops track the rates), or the target ArduCopter integrates from
+        them (``control.rate_target``)."""
+        if self.rate_target is None:
+            return s.state[6:9]
+        return self.rate_target.advance(s.t, s.state[6:9])
 
     def _climb_thrust(self, s: Sample, internals: np.ndarray) -> tuple[float, bool, bool]:
         """ArduPilot without GUID_OPTIONS bit 3: thrust field = climb rate (ArduCopter's
@@ -780,6 +860,8 @@ class Flight:
         values = np.array([thrust, 0.0, 0.0, -yaw])
         if self.output == "rates":
             rates = np.zeros(3)
+            if self.rate_target is not None:
+                self.rate_target.hold(rates)
             msg = sp.rates_message(mav, t_us, rates, thrust, target)
             return msg, np.array([thrust, *rates])
         return sp.attitude_message(mav, t_us, q, thrust, target), values
@@ -822,6 +904,8 @@ class Flight:
         self.phase = "stopped"
         if not ok:
             self.say("no answer to the hold request (link silent); stopped commanding")
+        else:
+            self._confirm_hold()
 
     def _secure(self) -> str:
         """After an internal error: ask a flying vehicle to hold, disarm one on the ground;
@@ -838,6 +922,25 @@ class Flight:
             return "disarm requested"
         except Exception as exc:
             return f"could not command the autopilot ({exc}); its offboard-loss failsafe acts"
+
+    def _confirm_hold(self) -> None:
+        """Wait (2 s at most) for the HEARTBEAT to show the hold mode, and say which."""
+        link, asked = self.link, time.monotonic()
+        link.request_message(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
+
+        def in_hold() -> bool:
+            hb = link.heartbeat
+            return hb is not None and hb.at > asked and self._is_hold_mode(hb.custom_mode)
+
+        seen = link.wait(in_hold, 2.0)
+        hb = link.heartbeat
+        mode = "no HEARTBEAT" if hb is None else mode_name(self.autopilot, hb.custom_mode)
+        self.say(f"hold {'confirmed' if seen else 'not seen'}: HEARTBEAT mode {mode}")
+
+    def _is_hold_mode(self, custom_mode: int) -> bool:
+        if self.autopilot == PX4:
+            return (custom_mode >> 16) & 0xFF == 4 and (custom_mode >> 24) & 0xFF == 3
+        return custom_mode == conn_mod.COPTER_BRAKE
 
     def _hold_acked(self) -> bool:
         return mavlink.MAV_CMD_DO_SET_MODE in self.link.acks

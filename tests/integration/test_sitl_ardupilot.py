@@ -9,7 +9,7 @@ from gcs_client import Gcs
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 pytestmark = pytest.mark.network
-GUIDED, LOITER = 4, 5
+GUIDED, BRAKE = 4, 17
 
 
 def hold_attitude(gcs: Gcs, thrust: float, seconds: float) -> None:
@@ -24,7 +24,7 @@ def test_ardupilot_flavour(mock_factory):
     gcs = Gcs(mock.api_port)
     try:
         hb = gcs.heartbeat()
-        assert hb.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.custom_mode == LOITER
+        assert hb.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.custom_mode == BRAKE
         params = gcs.params()
         assert {"SYSID_THISMAV", "GUID_OPTIONS", "MOT_THST_HOVER"} <= set(params)
         assert params["SYSID_THISMAV"].param_value == 1.0  # C cast, not bytewise
