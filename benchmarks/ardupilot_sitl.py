@@ -196,6 +196,9 @@ def fly(args, name: str, mon: Monitor, out: Path, offset: np.ndarray) -> dict:
     if name in ("kill", "hold"):
         result.update(watch_failsafe(args, mon, killed_at, kill_pos))
         return result
+    if not (folder / "metrics.json").exists():  # refused (exit 2) or failed before flying
+        result["message"] = lines[-1] if lines else ""
+        return result
     np.save(folder / "truth_ned.npy", mon.truth_ned())
     metrics = json.loads((folder / "metrics.json").read_text())
     log = np.load(folder / "log.npz")

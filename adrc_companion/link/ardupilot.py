@@ -32,15 +32,16 @@ def loop_period_us(params: dict[str, float]) -> float | None:
 
 def telemetry_rate(params: dict[str, float], wanted_hz: float) -> float:
     """The ATTITUDE + LOCAL_POSITION_NED rate to ask ArduCopter for: a whole fraction of its
-    loop, every other loop at most. Asked for more (500 Hz of a 400 Hz loop) it sent ~330 Hz
-    in 2, 3 and 5 ms steps, and each skipped loop rang the position TD's acceleration
-    (0.025 rad at 67 Hz in the attitude command); every other loop (200 Hz) came 5 ms apart
-    without a gap in 700 samples. ``wanted_hz`` when the loop rate is unknown."""
+    loop, no more than the loop (it cannot send faster). At every loop (400 Hz) it skips one
+    in five or so (~330 Hz, ``LoopClock`` times the gaps); every other loop (200 Hz) came
+    without a gap, but the 5 ms control period let the position law cycle through
+    ArduCopter's attitude loop (0.072 rad at 2.5 Hz against 0.025 rad at 67 Hz at 400 Hz).
+    ``wanted_hz`` when the loop rate is unknown."""
     period = loop_period_us(params)
     if period is None:
         return wanted_hz
     loop_hz = 1e6 / period
-    return loop_hz / max(2, math.ceil(loop_hz / wanted_hz - 1e-9))
+    return loop_hz / math.ceil(loop_hz / wanted_hz - 1e-9)
 
 
 def failsafe_wanted(action: str, timeout_s: float, our_sysid: int) -> dict[str, float]:

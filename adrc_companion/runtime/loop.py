@@ -51,7 +51,6 @@ from .. import frames
 from ..config import Config
 from ..control.baselines import CONTROLLERS
 from ..control.cascade import COLUMN, CascadeController, external_vertical
-from ..control.rate_target import IntegratedTarget
 from ..link import ardupilot as ap
 from ..link import connection as conn_mod
 from ..link import setpoints as sp
@@ -65,9 +64,6 @@ WARMUP_S = 1.1
 #: Gain (1/s) of the attitude error in the ``rates`` output and of the altitude error in
 #: ArduPilot's climb-rate thrust.
 RATE_OUTPUT_GAIN, CLIMB_GAIN = 6.0, 1.0
-#: 1/s: how fast the model of ArduCopter's integrated attitude target (rates output) is
-#: pulled towards the measured attitude (``control.rate_target``).
-RATE_TARGET_LEAK = 0.5
 #: ArduPilot's GUIDED take-off must reach the height within this many seconds of data time
 #: plus height / TAKEOFF_MIN_SPEED (m/s), else the companion lands.
 TAKEOFF_TIMEOUT_S, TAKEOFF_MIN_SPEED = 10.0, 0.25
@@ -197,7 +193,6 @@ class Flight:
         self.params: dict[str, float] = {}
         self.climb_semantics = False
         self.angle_boost = False
-        self.rate_target: IntegratedTarget | None = None  # ArduCopter's rates: its target
         self._takeoff_since_us: int | None = None
         self.plan: FlightPlan | None = None
         self.engage_us: int | None = None
@@ -336,8 +331,29 @@ class Flight:
             )
         if self.autopilot == ARDUPILOT and self.output != "actuator":
             self._choose_thrust_semantics()
-        if self.autopilot == ARDUPILOT and self.output == "rates" and not mock:
-            self.rate_target = IntegratedTarget(RATE_TARGET_LEAK)
+            if ap.LOOP_RATE_PARAM in self.params:  # ArduCopter's own loops (not the mock's)
+                self._refuse_untracked_output()
+
+    def _refuse_untracked_output(self) -> None:
+        """Real ArduCopter: refuse the outputs that missed their targets there (issue 20:
+        rms 0.05 m, attitude-command oscillation 0.05 rad), saying why (docs/tuning.md)."""
+        if not self.climb_semantics:
+            raise FlightError(
+                "ArduCopter with GUID_OPTIONS bit 3 (thrust): the position loop cycles through "
+                "ArduCopter's throttle and attitude loops (0.15-0.28 rad at 1.7-2.1 Hz on the "
+                "helix in SITL 4.5.7, target 0.05): refusing. Clear GUID_OPTIONS bit 3 "
+                "(climb rate) and use --output attitude",
+                EXIT_USAGE,
+            )
+        if self.output == "rates":
+            raise FlightError(
+                "ArduCopter integrates body-rate setpoints into its attitude target, so the "
+                "rates output's attitude error on the measured attitude is unstable in yaw "
+                "(IAE 8.5-12.8 on the helix, SITL 4.5.7); closed on a model of that target "
+                "(commit 6e6d919) the yaw held (IAE 0.04) but the position rms was 0.06-0.09 m "
+                "(target 0.05): refusing. Use --output attitude",
+                EXIT_USAGE,
+            )
 
     def _choose_thrust_semantics(self) -> None:
         """ArduCopter: GUID_OPTIONS bit 3 decides what SET_ATTITUDE_TARGET.thrust means."""
@@ -398,6 +414,9 @@ class Flight:
         rate = o.rate_hz
         if self.autopilot == ARDUPILOT:
             rate = ap.telemetry_rate(self.params, rate)
+            if rate != o.rate_hz:
+                self.say(f"telemetry at {rate:g} Hz, a whole fraction of ArduCopter's loop "
+                         f"(SCHED_LOOP_RATE {self.params['SCHED_LOOP_RATE']:g} Hz)")  # fmt: skip
             plan = {"ATTITUDE": rate, "LOCAL_POSITION_NED": rate, "ODOMETRY": -1}
         elif o.lockstep:
             plan = {"ATTITUDE": -1, "LOCAL_POSITION_NED": -1, "ODOMETRY": 0}
@@ -710,7 +729,6 @@ class Flight:
             self.plan = FlightPlan(self.trajectory, start, self.opts.takeoff_s)
             ref, rate = self.plan(0.0)
             self.ctrl.reset(s.state, ref, rate)
-            self._relearn_hover()
             self.say(
                 f"flying: take-off {self.plan.takeoff_s:.1f} s, then {self.trajectory.name} "
                 f"for {self.plan.duration:.1f} s (t0 = {s.t:.3f} s)"
@@ -796,42 +814,13 @@ class Flight:
             return sp.attitude_message(mav, s.t_us, q, thrust, target), values, saturated, fault
         att_ref = internals[COLUMN["att_ref_phi"] : COLUMN["att_ref_phi"] + 3]
         rate_ref = internals[COLUMN["rate_ref_phi"] : COLUMN["rate_ref_phi"] + 3]
-        base = self._rates_base(s)
-        err = att_ref - base
+        err = att_ref - s.state[6:9]
         err[2] = math.atan2(math.sin(err[2]), math.cos(err[2]))
         euler_rate = rate_ref + RATE_OUTPUT_GAIN * err
-        rates = frames.rates_frd_from_paper(float(base[0]), float(base[1]), euler_rate)
-        if self.rate_target is not None:
-            self.rate_target.hold(euler_rate)
+        rates = frames.rates_frd_from_paper(float(s.state[6]), float(s.state[7]), euler_rate)
         values = np.array([thrust, *rates])
         fault = safety.check_command(np.array([thrust_n, *euler_rate]), values, ok, tilt)
         return sp.rates_message(mav, s.t_us, rates, thrust, target), values, saturated, fault
-
-    def _relearn_hover(self) -> None:
-        """ArduCopter sending thrust (GUID_OPTIONS bit 3): MOT_THST_HOVER again, now that its
-        own take-off has hovered (MOT_HOVER_LEARN updates it in flight). With the value read
-        on the ground (0.39 against 0.35 learned in SITL) the z law settled at a thrust 10 %
-        off and the tilt for a given acceleration 13 % too large: a 0.25 rad, 1.7 Hz cycle."""
-        if self.autopilot != ARDUPILOT or self.climb_semantics or "MOCK_THR_FS" in self.params:
-            return
-        if self.output == "actuator":
-            return
-        self.link.params.pop("MOT_THST_HOVER", None)
-        got = self.link.read_params(["MOT_THST_HOVER"], timeout=1.0)
-        if "MOT_THST_HOVER" in got and got["MOT_THST_HOVER"] != self.params.get("MOT_THST_HOVER"):
-            self.params.update(got)
-            self.norm = sp.Normalisation.from_params(
-                self.params, self.mass * self.gravity, self.torque_max, self.thrust_max
-            )
-            self.say(f"MOT_THST_HOVER learnt in flight: {got['MOT_THST_HOVER']:.3f}")
-
-    def _rates_base(self, s: Sample) -> np.ndarray:
-        """The attitude the rates output closes its error on: the measured one (PX4, the
-        mock: their rate loops track the rates), or the target ArduCopter integrates from
-        them (``control.rate_target``)."""
-        if self.rate_target is None:
-            return s.state[6:9]
-        return self.rate_target.advance(s.t, s.state[6:9])
 
     def _climb_thrust(self, s: Sample, internals: np.ndarray) -> tuple[float, bool, bool]:
         """ArduPilot without GUID_OPTIONS bit 3: thrust field = climb rate (ArduCopter's
@@ -860,8 +849,6 @@ class Flight:
         values = np.array([thrust, 0.0, 0.0, -yaw])
         if self.output == "rates":
             rates = np.zeros(3)
-            if self.rate_target is not None:
-                self.rate_target.hold(rates)
             msg = sp.rates_message(mav, t_us, rates, thrust, target)
             return msg, np.array([thrust, *rates])
         return sp.attitude_message(mav, t_us, q, thrust, target), values

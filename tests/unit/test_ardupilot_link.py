@@ -1,15 +1,12 @@
-"""ArduCopter specifics: one sample per scheduler loop, its loop's time grid, the model of
-its integrated rate target, and the GCS failsafe parameters."""
+"""ArduCopter specifics: one sample per scheduler loop, its loop's time grid, and the GCS
+failsafe parameters."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from adrc_companion.control.rate_target import IntegratedTarget
 from adrc_companion.link import ardupilot as ap
 from adrc_companion.link.telemetry import LoopClock, TelemetryDecoder
 
@@ -63,19 +60,6 @@ def test_loop_clock_stays_within_a_millisecond_of_the_stamps():
     assert LoopClock(None).time_us(1234) == 1_234_000
 
 
-def test_integrated_target_holds_the_rate_sent_and_leaks_to_the_measured_attitude():
-    model = IntegratedTarget(leak=0.0)
-    model.reset(np.zeros(3), 0.0)
-    model.hold(np.array([0.1, 0.0, -0.2]))
-    np.testing.assert_allclose(model.advance(0.5, np.zeros(3)), [0.05, 0.0, -0.1])
-    leaky = IntegratedTarget(leak=0.5)
-    leaky.reset(np.zeros(3), 0.0)
-    measured = np.array([0.0, 0.0, math.pi - 0.1])
-    for k in range(1, 2001):
-        att = leaky.advance(k * 0.01, measured)
-    assert abs(att[2] - measured[2]) < 1e-3  # through the shorter way round
-
-
 def test_gcs_failsafe_parameters_and_checks():
     assert ap.failsafe_wanted("land", 3.0, 1) == {
         "SYSID_MYGCS": 1.0, "FS_GCS_ENABLE": 5.0, "FS_GCS_TIMEOUT": 3.0,
@@ -90,10 +74,5 @@ def test_gcs_failsafe_parameters_and_checks():
     assert ap.loop_period_us({"SCHED_LOOP_RATE": 400.0}) == 2500.0
     assert ap.loop_period_us({}) is None
     loop = {"SCHED_LOOP_RATE": 400.0}
-    assert [ap.telemetry_rate(loop, hz) for hz in (1000, 500, 250, 150)] == [
-        200,
-        200,
-        200,
-        133.33333333333334,
-    ]
+    assert [ap.telemetry_rate(loop, hz) for hz in (1000, 500, 250)] == [400, 400, 200]
     assert ap.telemetry_rate({}, 500.0) == 500.0
