@@ -51,6 +51,7 @@ from .. import frames
 from ..config import Config
 from ..control.baselines import CONTROLLERS
 from ..control.cascade import COLUMN, CascadeController, external_vertical
+from ..link import ardupilot as ap
 from ..link import connection as conn_mod
 from ..link import setpoints as sp
 from ..link.connection import ARDUPILOT, PX4, Link, LinkError, mode_name
@@ -114,6 +115,8 @@ class FlyOptions:
     land_timeout_s: float = 60.0
     rt_priority: int = 0  # SCHED_FIFO priority of the loop (0: the normal scheduler)
     busy_poll: bool = False  # wait for telemetry spinning, not asleep (one CPU busy)
+    gcs_failsafe: str | None = None  # ArduPilot: FS_GCS_ENABLE action on our HEARTBEAT's loss
+    gcs_failsafe_timeout_s: float = 3.0
     inject_nan_at: float | None = None  # test hook: NaN torque from this flight time (s)
     inject_error_at: float | None = None  # test hook: an exception in the loop at this time (s)
     quiet: bool = False
@@ -164,6 +167,11 @@ class Flight:
         if not 250.0 <= opts.rate_hz <= 1000.0 and not opts.lockstep:
             raise FlightError(f"--rate {opts.rate_hz:g} out of range 250..1000 Hz", EXIT_USAGE)
         self.cfg, self.opts = cfg, opts
+        if opts.gcs_failsafe is not None:
+            try:
+                ap.failsafe_wanted(opts.gcs_failsafe, opts.gcs_failsafe_timeout_s, 1)
+            except ValueError as exc:
+                raise FlightError(str(exc), EXIT_USAGE) from None
         try:
             self.trajectory = make_trajectory(
                 opts.trajectory, cfg.experiments.tracking.yaw, opts.duration
@@ -267,6 +275,8 @@ class Flight:
                 "whose time does not wait for setpoints: fly without --lockstep",
                 EXIT_USAGE,
             )
+        if kind == ARDUPILOT and "MOCK_THR_FS" not in self.params:
+            self._ardupilot_setup()
         self._choose_output()
         if kind == PX4:
             self._offboard_loss()
@@ -302,6 +312,37 @@ class Flight:
             f"{value}) {timeout:g} s after the last setpoint (COM_OF_LOSS_T)"
         )
 
+    def _ardupilot_setup(self) -> None:
+        """ArduCopter: sample times on its loop's grid, and the failsafe for the companion's
+        death (``link.ardupilot``): set with ``--gcs-failsafe``, else a warning."""
+        link, o = self.link, self.opts
+        self.params.update(link.read_params([ap.LOOP_RATE_PARAM, *ap.FAILSAFE_PARAMS], 2.0))
+        self.decoder.clock.period_us = ap.loop_period_us(self.params)
+        sysid = conn_mod.SOURCE_SYSTEM
+        if o.gcs_failsafe is not None:
+            for name, value in ap.failsafe_wanted(o.gcs_failsafe, o.gcs_failsafe_timeout_s,
+                                                  sysid).items():  # fmt: skip
+                if self.params.get(name) != value:
+                    if not link.set_param(name, value, integer=name != "FS_GCS_TIMEOUT"):
+                        raise FlightError(f"--gcs-failsafe: could not set {name} = {value:g}",
+                                          EXIT_USAGE)  # fmt: skip
+                    self.params[name] = value
+            self.say(
+                f"GCS failsafe: ArduCopter takes {o.gcs_failsafe} (FS_GCS_ENABLE = "
+                f"{ap.GCS_FAILSAFE_ACTIONS[o.gcs_failsafe]}) when the companion's HEARTBEAT "
+                f"(system {sysid} = SYSID_MYGCS) stops for {o.gcs_failsafe_timeout_s:g} s"
+            )
+            return
+        why = ap.failsafe_state(self.params, sysid)
+        if why is not None:
+            guid = self.params.get("GUID_TIMEOUT", 3.0)
+            self.say(
+                f"warning: no failsafe acts if the companion dies ({why}): ArduCopter keeps "
+                f"the last setpoint for GUID_TIMEOUT = {guid:g} s, then holds its altitude but "
+                "not its position, GUIDED and armed. --gcs-failsafe land (or rtl, brake-land) "
+                "makes its GCS failsafe act when the companion's HEARTBEAT stops"
+            )
+
     def _version_text(self) -> str:
         v = self.link.autopilot_version if self.link else None
         if v is None:
@@ -336,6 +377,29 @@ class Flight:
             )
         if self.autopilot == ARDUPILOT and self.output != "actuator":
             self._choose_thrust_semantics()
+            if ap.LOOP_RATE_PARAM in self.params:  # ArduCopter's own loops (not the mock's)
+                self._refuse_untracked_output()
+
+    def _refuse_untracked_output(self) -> None:
+        """Real ArduCopter: refuse the outputs that missed their targets there (issue 20:
+        rms 0.05 m, attitude-command oscillation 0.05 rad), saying why (docs/tuning.md)."""
+        if not self.climb_semantics:
+            raise FlightError(
+                "ArduCopter with GUID_OPTIONS bit 3 (thrust): the position loop cycles through "
+                "ArduCopter's throttle and attitude loops (0.15-0.28 rad at 1.7-2.1 Hz on the "
+                "helix in SITL 4.5.7, target 0.05): refusing. Clear GUID_OPTIONS bit 3 "
+                "(climb rate) and use --output attitude",
+                EXIT_USAGE,
+            )
+        if self.output == "rates":
+            raise FlightError(
+                "ArduCopter integrates body-rate setpoints into its attitude target, so the "
+                "rates output's attitude error on the measured attitude is unstable in yaw "
+                "(IAE 8.5-12.8 on the helix, SITL 4.5.7); closed on a model of that target "
+                "(commit 6e6d919) the yaw held (IAE 0.04) but the position rms was 0.06-0.09 m "
+                "(target 0.05): refusing. Use --output attitude",
+                EXIT_USAGE,
+            )
 
     def _choose_thrust_semantics(self) -> None:
         """ArduCopter: GUID_OPTIONS bit 3 decides what SET_ATTITUDE_TARGET.thrust means."""
@@ -392,6 +456,10 @@ class Flight:
         link, o = self.link, self.opts
         rate = o.rate_hz
         if self.autopilot == ARDUPILOT:
+            rate = ap.telemetry_rate(self.params, rate)
+            if rate != o.rate_hz:
+                self.say(f"telemetry at {rate:g} Hz, a whole fraction of ArduCopter's loop "
+                         f"(SCHED_LOOP_RATE {self.params['SCHED_LOOP_RATE']:g} Hz)")  # fmt: skip
             plan = {"ATTITUDE": rate, "LOCAL_POSITION_NED": rate, "ODOMETRY": -1}
             # SITL's truth and the EKF origin, for `adrc-companion truth` (tlog only).
             plan.update({"SIM_STATE": 50.0, "GPS_GLOBAL_ORIGIN": 1.0})
@@ -650,7 +718,8 @@ class Flight:
             if self.autopilot == PX4:
                 link.set_px4_mode(4, 3)
             else:
-                link.set_copter_mode(conn_mod.COPTER_LOITER)
+                # BRAKE holds without RC; LOITER follows the throttle stick (SITL's: down)
+                link.set_copter_mode(conn_mod.COPTER_BRAKE)
 
     def _command_of(self, what: str) -> int:
         return {
@@ -928,6 +997,8 @@ class Flight:
         self.phase = "stopped"
         if not ok:
             self.say("no answer to the hold request (link silent); stopped commanding")
+        else:
+            self._confirm_hold()
 
     def _secure(self) -> str:
         """After an internal error: ask a flying vehicle to hold, disarm one on the ground;
@@ -944,6 +1015,25 @@ class Flight:
             return "disarm requested"
         except Exception as exc:
             return f"could not command the autopilot ({exc}); its offboard-loss failsafe acts"
+
+    def _confirm_hold(self) -> None:
+        """Wait (2 s at most) for the HEARTBEAT to show the hold mode, and say which."""
+        link, asked = self.link, time.monotonic()
+        link.request_message(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
+
+        def in_hold() -> bool:
+            hb = link.heartbeat
+            return hb is not None and hb.at > asked and self._is_hold_mode(hb.custom_mode)
+
+        seen = link.wait(in_hold, 2.0)
+        hb = link.heartbeat
+        mode = "no HEARTBEAT" if hb is None else mode_name(self.autopilot, hb.custom_mode)
+        self.say(f"hold {'confirmed' if seen else 'not seen'}: HEARTBEAT mode {mode}")
+
+    def _is_hold_mode(self, custom_mode: int) -> bool:
+        if self.autopilot == PX4:
+            return (custom_mode >> 16) & 0xFF == 4 and (custom_mode >> 24) & 0xFF == 3
+        return custom_mode == conn_mod.COPTER_BRAKE
 
     def _hold_acked(self) -> bool:
         return mavlink.MAV_CMD_DO_SET_MODE in self.link.acks
