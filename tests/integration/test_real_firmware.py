@@ -1,12 +1,13 @@
 """The companion flown against real firmware: PX4 1.15 SIH and ArduCopter 4.5.7 SITL
 (``../shared/autopilots``; marker ``autopilot``).
 
-Each firmware boots once for this module (both at the same time, in threads: PX4 SIH uses
-~13 % of a core, ArduCopter less) on an instance number picked free from 3 up, and serves
-two flights in a row: ``adrc-companion fly --output attitude`` as a child process (connect,
-arm, take-off, the trajectory, land, disarm), each with its run folder's ``metrics.json``
-and its ``truth`` (``adrc-companion truth``: PX4's ULog ground truth, ArduPilot's SIM_STATE
-in the run's tlog).
+All boot at the start of this module, at the same time, in threads (PX4 SIH uses ~13 % of
+a core, ArduCopter less), each on an instance number picked free from 3 up: a fresh PX4 for
+each of its flights (after a flight its EKF2 may fail the pre-arm checks for minutes) and
+one ArduCopter for its two flights in a row. Each flight: ``adrc-companion fly --output
+attitude`` as a child process (connect, arm, take-off, the trajectory, land, disarm), with
+its run folder's ``metrics.json`` and its ``truth`` (``adrc-companion truth``: PX4's ULog
+ground truth, ArduPilot's SIM_STATE in the run's tlog).
 
 Required or skipped: with ``ADRC_AUTOPILOTS`` set (``.ci/run`` sets it whenever
 ``../shared/autopilots`` exists) a missing or broken launcher FAILS these tests; without
@@ -100,13 +101,17 @@ def _missing(kind: str) -> str | None:
 
 @pytest.fixture(scope="module")
 def booting(tmp_path_factory):
-    """Both firmwares booting in parallel; every one started is stopped at teardown."""
+    """The firmwares booting in parallel, a PX4 for each flight (after a flight PX4 SIH's
+    EKF2 can stay failing its pre-arm checks: "height estimate not stable", "Yaw estimate
+    error", for minutes) and one ArduCopter for all; every one started is stopped at
+    teardown."""
     base = tmp_path_factory.mktemp("firmware")
     boots = {}
-    for kind in ("px4", "arducopter"):
+    wanted = [("px4", trajectory) for trajectory, _ in FLIGHTS] + [("arducopter", None)]
+    for kind, trajectory in wanted:
         if _missing(kind) is None:
-            boots[kind] = Booted(kind, base)
-            boots[kind].thread.start()
+            boots[kind, trajectory] = Booted(kind, base)
+            boots[kind, trajectory].thread.start()
     try:
         yield boots
     finally:
@@ -116,13 +121,13 @@ def booting(tmp_path_factory):
                 boot.fw.stop()
 
 
-def _firmware(booting, kind: str) -> firmware.Firmware:
+def _firmware(booting, kind: str, trajectory: str) -> firmware.Firmware:
     why = _missing(kind)
     if why is not None:
         if firmware.required():
             pytest.fail(f"{why}; ${firmware.ENV_DIR} is set, so the firmware tests are required")
         pytest.skip(f"{why}; set ${firmware.ENV_DIR} to the folder of the builds")
-    return booting[kind].get()
+    return booting[kind, trajectory if kind == "px4" else None].get()
 
 
 def fly(fw: firmware.Firmware, folder: Path, trajectory: str, duration: float):
@@ -172,7 +177,7 @@ def ulog_of(fw: firmware.Firmware, folder: Path) -> Path:
 @pytest.mark.parametrize("kind", ["px4", "arducopter"])
 @pytest.mark.parametrize(("trajectory", "duration"), FLIGHTS)
 def test_fly_real_firmware(booting, kind, trajectory, duration, tmp_path):
-    fw = _firmware(booting, kind)
+    fw = _firmware(booting, kind, trajectory)
     assert fw.alive(), f"{kind} died before the flight:\n{fw.console_tail()}"
     folder = tmp_path / f"{kind}-{trajectory}"
     code, seen = fly(fw, folder, trajectory, duration)
