@@ -168,11 +168,33 @@ class SuperTwistingGains:
 
 
 @dataclasses.dataclass(frozen=True)
+class BehindAutopilot:
+    """The position loop when an autopilot's own attitude loop is the inner loop
+    (``--output attitude|rates``): gains and observer choices for its lag (docs/tuning.md,
+    "Real autopilots: the inner loop"). Not part of the paper."""
+
+    apply: str = field(
+        "autopilot",
+        choices=("autopilot", "always", "never"),
+        doc="autopilot: attitude/rates outputs to an autopilot that is not sitl-mock",
+    )
+    c: float = field(0.8, lo=0.0, hi=1e6, doc="1/s")
+    k: float = field(0.474, lo=0.0, hi=1e6)
+    w: float = field(0.075, lo=0.0, hi=1e6)
+    boundary_layer: float = field(0.1, lo=0.0, hi=1e6, doc="m/s")
+    linear_zone: float = field(
+        1.0, lo=0.0, hi=1e3, doc="m, the position VGFESO's (the attitude ESO's is unchanged)"
+    )
+    velocity_from: str = field("observer", choices=("observer", "measured"))
+
+
+@dataclasses.dataclass(frozen=True)
 class ProposedConfig:
     """Table 3, "Proposed": ISTD + VGFESO + STW-SMC in both loops."""
 
     position: SuperTwistingGains = field(SuperTwistingGains(2.0, 2.0, 5.5625))
     attitude: SuperTwistingGains = field(SuperTwistingGains(2.0, 6.0, 5.5625))
+    behind_autopilot: BehindAutopilot = field(BehindAutopilot())
 
 
 @dataclasses.dataclass(frozen=True)

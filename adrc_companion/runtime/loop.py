@@ -50,6 +50,7 @@ from sitl_mock.scheduling import PacedCollector, use_rt_priority
 from .. import frames
 from ..config import Config
 from ..control.baselines import CONTROLLERS
+from ..control.baselines.proposed import behind_autopilot
 from ..control.cascade import COLUMN, CascadeController, external_vertical
 from ..link import connection as conn_mod
 from ..link import setpoints as sp
@@ -185,6 +186,7 @@ class Flight:
         self.params: dict[str, float] = {}
         self.climb_semantics = False
         self.angle_boost = False
+        self.behind_autopilot = False
         self._takeoff_since_us: int | None = None
         self.plan: FlightPlan | None = None
         self.engage_us: int | None = None
@@ -288,6 +290,17 @@ class Flight:
                 "use --output attitude (or rates)",
                 EXIT_USAGE,
             )
+        apply = self.cfg.controllers.proposed.behind_autopilot.apply
+        if (
+            self.output != "actuator"
+            and self.opts.controller == "Proposed"
+            and (apply == "always" or (apply == "autopilot" and not mock))
+        ):
+            # The autopilot's attitude loop is the inner loop: the position loop for its lag.
+            self.ctrl = CascadeController(behind_autopilot(self.cfg, self.ctrl.spec))
+            self.ctrl.reset(np.zeros(12), np.zeros(4))
+            self.behind_autopilot = True
+            self.say("position loop: controllers.proposed.behind_autopilot (docs/tuning.md)")
         if self.autopilot == ARDUPILOT and self.output != "actuator":
             self._choose_thrust_semantics()
 
@@ -916,6 +929,7 @@ def fly(cfg: Config, opts: FlyOptions, extra: dict | None = None):
             "safe_command_steps": int(np.sum(flight.rec.arrays()["safe"])),
             "repeated_samples": flight.repeated,
             "thrust_field": flight.thrust_field(),
+            "behind_autopilot": flight.behind_autopilot,
             "normalisation": None if flight.norm is None else {
                 "thrust_fs_N": flight.norm.thrust_fs,
                 "torque_fs_N_m": list(flight.norm.torque_fs),

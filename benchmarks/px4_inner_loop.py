@@ -1,0 +1,198 @@
+"""PX4 SIH: the inner loop the companion's position loop sees, and PX4's own helix beside it.
+
+Three subcommands (docs/tuning.md, "Real autopilots: the inner loop"):
+
+``identify RUN [RUN ...]``
+    Fits ``attitude = e^(-L s) / (tau s + 1) * command`` (roll and pitch) to a run folder's
+    ``log.csv``: the attitude setpoint sent against the attitude in the ODOMETRY that came
+    back, so the fit holds everything between the companion and the state it sees (link,
+    PX4's attitude and rate loops, SIH, EKF2). Least squares over a grid of L and tau, on a
+    4 ms grid.
+``own --connect udpin:0.0.0.0:14541 --out DIR``
+    Flies the same helix (Eq. 66, from its first point, after a climb there) with PX4's
+    own position controller: SET_POSITION_TARGET_LOCAL_NED with position, velocity and
+    acceleration at 50 Hz, then lands. Writes ``own.json`` (rms and max against the
+    estimate, LOCAL_POSITION_NED) and ``own.npz``.
+``truth ULOG RUN_OR_OWN_DIR``
+    Error against SIH's truth (``vehicle_local_position_groundtruth``) and the estimate's
+    own error, over the tracking of a companion run folder or an ``own`` folder flown on
+    the PX4 that wrote ULOG (PX4's clock in both).
+
+Needs ``pyulog`` and ``scipy`` (not the package's dependencies). Run with MAVLINK20=1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("MAVLINK20", "1")
+
+
+def _first_order_delay(cmd: np.ndarray, meas: np.ndarray, dt: float) -> tuple[float, float, float]:
+    from scipy.signal import lfilter
+
+    best = (math.inf, 0.0, 0.0)
+    for k in range(0, int(0.3 / dt)):
+        delayed = np.concatenate([np.full(k, cmd[0]), cmd[: len(cmd) - k]])
+        for tau in np.arange(0.01, 0.4, 0.005):
+            a = math.exp(-dt / tau)
+            model = lfilter([1 - a], [1, -a], delayed, zi=[a * meas[0]])[0]
+            err = float(np.sqrt(np.mean((model - meas) ** 2)))
+            if err < best[0]:
+                best = (err, k * dt, float(tau))
+    return best
+
+
+def identify(runs: list[str]) -> None:
+    dt = 0.004
+    for run in runs:
+        d = np.genfromtxt(Path(run) / "log.csv", delimiter=",", names=True)
+        t = d["t_s"]
+        grid = np.arange(t[0], t[-1], dt)
+        # FRD roll = the paper's phi, FRD pitch = -theta (docs/architecture.md, frames).
+        for axis, cmd, meas in (
+            ("roll", d["sp_roll_rad"], d["phi_rad"]),
+            ("pitch", -d["sp_pitch_rad"], d["theta_rad"]),
+        ):
+            c, y = np.interp(grid, t, cmd), np.interp(grid, t, meas)
+            err, delay, tau = _first_order_delay(c, y, dt)
+            print(
+                f"{run} {axis}: delay {delay:.3f} s, tau {tau:.3f} s, fit rms {err:.4f} rad "
+                f"of {np.std(y):.4f} rad"
+            )
+
+
+def _helix_ned(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 66 in NED (x north, y east, z down): position, velocity, acceleration."""
+    w = math.pi / 10.0
+    c, s = math.cos(w * t), math.sin(w * t)
+    pos = np.array([0.5 * c, -0.5 * s, -(0.8 + t / 20.0)])
+    vel = np.array([-0.5 * w * s, -0.5 * w * c, -0.05])
+    acc = np.array([-0.5 * w * w * c, 0.5 * w * w * s, 0.0])
+    return pos, vel, acc
+
+
+def own(url: str, out: Path, duration: float, climb: float) -> None:
+    from pymavlink import mavutil
+
+    out.mkdir(parents=True, exist_ok=True)
+    m = mavutil.mavlink_connection(url, source_system=255, source_component=190)
+    m.wait_heartbeat(timeout=30)
+    m.mav.command_long_send(
+        m.target_system, m.target_component, 511, 0, 32, 20000, 0, 0, 0, 0, 0
+    )  # LOCAL_POSITION_NED at 50 Hz
+    yaw = -math.pi / 3.0  # Eq. 65's yaw (pi/3 about +z up) in NED
+    start = time.monotonic()
+    rows, t_track0, sent_boot, phase = [], None, 0, "idle"
+
+    def send(pos, vel, acc) -> None:
+        m.mav.set_position_target_local_ned_send(
+            0, m.target_system, m.target_component, 1, 0, *pos, *vel, *acc, yaw, 0.0
+        )
+
+    while True:
+        now = time.monotonic() - start
+        if phase in ("idle", "climb"):
+            p0, _, _ = _helix_ned(0.0)
+            send(p0, np.zeros(3), np.zeros(3))
+            if phase == "idle" and now > 1.5:
+                m.mav.command_long_send(
+                    m.target_system, m.target_component, 176, 0, 1, 6, 0, 0, 0, 0, 0
+                )  # OFFBOARD
+                m.mav.command_long_send(
+                    m.target_system, m.target_component, 400, 0, 1, 0, 0, 0, 0, 0, 0
+                )  # arm
+                phase, t_climb = "climb", now
+            elif phase == "climb" and now - t_climb > climb:
+                phase, t_track0 = "track", now
+        elif phase == "track":
+            tau = now - t_track0
+            if tau > duration:
+                m.mav.command_long_send(
+                    m.target_system, m.target_component, 21, 0, 0, 0, 0, 0, 0, 0, 0
+                )  # NAV_LAND
+                break
+            send(*_helix_ned(tau))
+        while (msg := m.recv_match(type="LOCAL_POSITION_NED", blocking=False)) is not None:
+            if phase == "track":
+                tau = now - t_track0
+                rows.append((msg.time_boot_ms / 1e3, tau, msg.x, msg.y, msg.z))
+        sent_boot += 1
+        time.sleep(0.02)
+    a = np.array(rows)
+    ref = np.array([_helix_ned(t)[0] for t in a[:, 1]])
+    err = np.linalg.norm(a[:, 2:5] - ref, axis=1)
+    res = {
+        "rms_error_m": float(np.sqrt(np.mean(err**2))),
+        "max_error_m": float(err.max()),
+        "samples": len(a),
+        "px4_t0_s": float(a[0, 0] - a[0, 1]),
+    }
+    np.savez(out / "own.npz", t_px4=a[:, 0], tau=a[:, 1], pos=a[:, 2:5], ref=ref)
+    (out / "own.json").write_text(json.dumps(res, indent=2))
+    print(json.dumps(res))
+    time.sleep(15)  # let it land before the next flight
+
+
+def truth(ulog: str, run: str) -> None:
+    from pyulog import ULog
+
+    u = ULog(ulog, ["vehicle_local_position", "vehicle_local_position_groundtruth"])
+    d = {x.name: x.data for x in u.data_list}
+    est, gt = d["vehicle_local_position"], d["vehicle_local_position_groundtruth"]
+    r = Path(run)
+    if (r / "own.npz").exists():
+        o = np.load(r / "own.npz")
+        t, ref = o["t_px4"], o["ref"]
+    else:
+        lg = np.load(r / "log.npz")
+        seg = np.load(r / "segment.npy", allow_pickle=True)
+        keep = np.asarray(seg) == "track"
+        t = lg["t"][keep]
+        ref = lg["reference"][keep, :3] * np.array([1.0, -1.0, -1.0])  # world -> NED
+    ts, tg = est["timestamp"] / 1e6, gt["timestamp"] / 1e6
+    e = np.stack([np.interp(t, ts, est[k]) for k in "xyz"], -1)
+    g = np.stack([np.interp(t, tg, gt[k]) for k in "xyz"], -1)
+    res = {}
+    for name, a, b in (("vs_estimate", e, ref), ("vs_truth", g, ref), ("estimate_vs_truth", e, g)):
+        err = np.linalg.norm(a - b, axis=1)
+        res[name] = {
+            "rms_m": float(np.sqrt(np.mean(err**2))),
+            "max_m": float(err.max()),
+            "rms_vertical_m": float(np.sqrt(np.mean((a[:, 2] - b[:, 2]) ** 2))),
+        }
+    print(json.dumps(res, indent=2))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("identify").add_argument("runs", nargs="+")
+    o = sub.add_parser("own")
+    o.add_argument("--connect", default="udpin:0.0.0.0:14541")
+    o.add_argument("--out", type=Path, required=True)
+    o.add_argument("--duration", type=float, default=20.0)
+    o.add_argument("--climb", type=float, default=10.0, help="s to reach the first point")
+    t = sub.add_parser("truth")
+    t.add_argument("ulog")
+    t.add_argument("run")
+    a = ap.parse_args(argv)
+    if a.cmd == "identify":
+        identify(a.runs)
+    elif a.cmd == "own":
+        own(a.connect, a.out, a.duration, a.climb)
+    else:
+        truth(a.ulog, a.run)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
