@@ -176,7 +176,7 @@ class BehindAutopilot:
     apply: str = field(
         "autopilot",
         choices=("autopilot", "always", "never"),
-        doc="autopilot: attitude/rates outputs to an autopilot that is not sitl-mock",
+        doc="autopilot: attitude/rates outputs to a real PX4 (not sitl-mock, not ArduCopter)",
     )
     c: float = field(0.8, lo=0.0, hi=1e6, doc="1/s")
     k: float = field(0.474, lo=0.0, hi=1e6)

@@ -381,7 +381,7 @@ class Flight:
         if (
             self.output != "actuator"
             and self.opts.controller == "Proposed"
-            and (apply == "always" or (apply == "autopilot" and not mock))
+            and (apply == "always" or (apply == "autopilot" and not mock and self.autopilot == PX4))
         ):
             # The autopilot's attitude loop is the inner loop: the position loop for its lag.
             self.ctrl = CascadeController(behind_autopilot(self.cfg, self.ctrl.spec))
