@@ -174,7 +174,7 @@ class BehindAutopilot:
     "Real autopilots: the inner loop"). Not part of the paper."""
 
     apply: str = field(
-        "autopilot",
+        "never",
         choices=("autopilot", "always", "never"),
         doc="autopilot: attitude/rates outputs to a real PX4 (not sitl-mock, not ArduCopter)",
     )
