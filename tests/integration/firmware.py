@@ -42,7 +42,9 @@ import signal
 import socket
 import subprocess
 import tempfile
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -513,3 +515,66 @@ def start_arducopter(
 
 def remove_tree(path: Path) -> None:
     shutil.rmtree(path, ignore_errors=True)
+
+
+class Booted:
+    """One firmware booting on a thread: ``get()`` waits (bounded by the launchers' own
+    ready timeouts) and returns it or raises what the boot raised."""
+
+    def __init__(self, kind: str, base: Path) -> None:
+        self.kind, self.fw, self.error = kind, None, None
+        self.thread = threading.Thread(target=self._run, args=(base,), daemon=True)
+
+    def _run(self, base: Path) -> None:
+        try:
+            start = start_px4 if self.kind == "px4" else start_arducopter
+            self.fw = start(base=base)
+        except BaseException as exc:  # handed to the test that asks
+            self.error = exc
+
+    def get(self) -> Firmware:
+        self.thread.join(PX4_READY_TIMEOUT_S + 60.0)
+        if self.error is not None:
+            raise self.error
+        if self.fw is None:
+            raise FirmwareError(f"{self.kind}: boot did not finish in time")
+        return self.fw
+
+
+def missing(kind: str) -> str | None:
+    try:
+        find_launcher(kind)
+    except FirmwareMissing as exc:
+        return str(exc)
+    return None
+
+
+def require(kind: str) -> None:
+    """Skip (no builds here) or fail (``$ADRC_AUTOPILOTS`` set: they are required) a test
+    whose firmware's launcher is missing."""
+    import pytest
+
+    why = missing(kind)
+    if why is not None:
+        if required():
+            pytest.fail(f"{why}; ${ENV_DIR} is set, so the firmware tests are required")
+        pytest.skip(f"{why}; set ${ENV_DIR} to the folder of the builds")
+
+
+@contextlib.contextmanager
+def booted(wanted: list[tuple[str, str | None]], base: Path) -> Iterator[dict]:
+    """Each ``(kind, label)`` in ``wanted`` whose launcher is found booting at once, on a
+    thread of its own: ``{(kind, label): Booted}``; every firmware started is stopped at
+    the end."""
+    boots = {}
+    for kind, label in wanted:
+        if missing(kind) is None:
+            boots[kind, label] = Booted(kind, base)
+            boots[kind, label].thread.start()
+    try:
+        yield boots
+    finally:
+        for boot in boots.values():
+            boot.thread.join(PX4_READY_TIMEOUT_S + 60.0)
+            if boot.fw is not None:
+                boot.fw.stop()

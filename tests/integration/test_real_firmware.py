@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import json
 import math
-import threading
 from pathlib import Path
 
 import firmware
@@ -67,66 +66,18 @@ LANDED_WITHIN_M = 0.3
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 
 
-class Booted:
-    """One firmware booting on a thread: ``get()`` waits (bounded by the launchers' own
-    ready timeouts) and returns it or raises what the boot raised."""
-
-    def __init__(self, kind: str, base: Path) -> None:
-        self.kind, self.fw, self.error = kind, None, None
-        self.thread = threading.Thread(target=self._run, args=(base,), daemon=True)
-
-    def _run(self, base: Path) -> None:
-        try:
-            start = firmware.start_px4 if self.kind == "px4" else firmware.start_arducopter
-            self.fw = start(base=base)
-        except BaseException as exc:  # handed to the test that asks
-            self.error = exc
-
-    def get(self) -> firmware.Firmware:
-        self.thread.join(firmware.PX4_READY_TIMEOUT_S + 60.0)
-        if self.error is not None:
-            raise self.error
-        if self.fw is None:
-            raise firmware.FirmwareError(f"{self.kind}: boot did not finish in time")
-        return self.fw
-
-
-def _missing(kind: str) -> str | None:
-    try:
-        firmware.find_launcher(kind)
-    except firmware.FirmwareMissing as exc:
-        return str(exc)
-    return None
-
-
 @pytest.fixture(scope="module")
 def booting(tmp_path_factory):
     """The firmwares booting in parallel, a PX4 for each flight (after a flight PX4 SIH's
     EKF2 can stay failing its pre-arm checks: "height estimate not stable", "Yaw estimate
-    error", for minutes) and one ArduCopter for all; every one started is stopped at
-    teardown."""
-    base = tmp_path_factory.mktemp("firmware")
-    boots = {}
+    error", for minutes) and one ArduCopter for all."""
     wanted = [("px4", trajectory) for trajectory, _ in FLIGHTS] + [("arducopter", None)]
-    for kind, trajectory in wanted:
-        if _missing(kind) is None:
-            boots[kind, trajectory] = Booted(kind, base)
-            boots[kind, trajectory].thread.start()
-    try:
+    with firmware.booted(wanted, tmp_path_factory.mktemp("firmware")) as boots:
         yield boots
-    finally:
-        for boot in boots.values():
-            boot.thread.join(firmware.PX4_READY_TIMEOUT_S + 60.0)
-            if boot.fw is not None:
-                boot.fw.stop()
 
 
 def _firmware(booting, kind: str, trajectory: str) -> firmware.Firmware:
-    why = _missing(kind)
-    if why is not None:
-        if firmware.required():
-            pytest.fail(f"{why}; ${firmware.ENV_DIR} is set, so the firmware tests are required")
-        pytest.skip(f"{why}; set ${firmware.ENV_DIR} to the folder of the builds")
+    firmware.require(kind)
     return booting[kind, trajectory if kind == "px4" else None].get()
 
 
