@@ -8,15 +8,16 @@ Three subcommands (docs/tuning.md, "Real autopilots: the inner loop"):
     back, so the fit holds everything between the companion and the state it sees (link,
     PX4's attitude and rate loops, SIH, EKF2). Least squares over a grid of L and tau, on a
     4 ms grid.
-``own --connect udpin:0.0.0.0:14541 --out DIR``
-    Flies the same helix (Eq. 66, from its first point, after a climb there) with PX4's
-    own position controller: SET_POSITION_TARGET_LOCAL_NED with position, velocity and
-    acceleration at 50 Hz, then lands. Writes ``own.json`` (rms and max against the
-    estimate, LOCAL_POSITION_NED) and ``own.npz``.
-``truth ULOG RUN_OR_OWN_DIR``
+``own --connect udpin:0.0.0.0:14541 --out DIR [--trajectory helix|hover]``
+    Flies the same helix (Eq. 66, from its first point, after a climb there; or the hover
+    at 1 m) with PX4's own position controller: SET_POSITION_TARGET_LOCAL_NED with
+    position, velocity and acceleration at 50 Hz, then lands. Writes ``own.json`` (rms and
+    max against the estimate, LOCAL_POSITION_NED) and ``own.npz``.
+``truth ULOG_OR_LOG_DIR RUN_OR_OWN_DIR``
     Error against SIH's truth (``vehicle_local_position_groundtruth``) and the estimate's
-    own error, over the tracking of a companion run folder or an ``own`` folder flown on
-    the PX4 that wrote ULOG (PX4's clock in both).
+    own error over the tracking of a companion run folder or an ``own`` folder, from the
+    ULog of that flight (a folder: the ULog in it, searched recursively, that covers the
+    run; PX4's clock in both).
 
 Needs ``pyulog`` and ``scipy`` (not the package's dependencies). Run with MAVLINK20=1.
 """
@@ -80,7 +81,12 @@ def _helix_ned(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pos, vel, acc
 
 
-def own(url: str, out: Path, duration: float, climb: float) -> None:
+def _hover_ned(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``--trajectory hover``: (0, 0, 1 m up) in NED, at rest."""
+    return np.array([0.0, 0.0, -1.0]), np.zeros(3), np.zeros(3)
+
+
+def own(url: str, out: Path, duration: float, climb: float, trajectory: str) -> None:
     from pymavlink import mavutil
 
     out.mkdir(parents=True, exist_ok=True)
@@ -91,7 +97,8 @@ def own(url: str, out: Path, duration: float, climb: float) -> None:
     )  # LOCAL_POSITION_NED at 50 Hz
     yaw = -math.pi / 3.0  # Eq. 65's yaw (pi/3 about +z up) in NED
     start = time.monotonic()
-    rows, t_track0, sent_boot, phase = [], None, 0, "idle"
+    path = _helix_ned if trajectory == "helix" else _hover_ned
+    rows, t_track0, phase = [], None, "idle"
 
     def send(pos, vel, acc) -> None:
         m.mav.set_position_target_local_ned_send(
@@ -101,7 +108,7 @@ def own(url: str, out: Path, duration: float, climb: float) -> None:
     while True:
         now = time.monotonic() - start
         if phase in ("idle", "climb"):
-            p0, _, _ = _helix_ned(0.0)
+            p0, _, _ = path(0.0)
             send(p0, np.zeros(3), np.zeros(3))
             if phase == "idle" and now > 1.5:
                 m.mav.command_long_send(
@@ -120,15 +127,14 @@ def own(url: str, out: Path, duration: float, climb: float) -> None:
                     m.target_system, m.target_component, 21, 0, 0, 0, 0, 0, 0, 0, 0
                 )  # NAV_LAND
                 break
-            send(*_helix_ned(tau))
+            send(*path(tau))
         while (msg := m.recv_match(type="LOCAL_POSITION_NED", blocking=False)) is not None:
             if phase == "track":
                 tau = now - t_track0
                 rows.append((msg.time_boot_ms / 1e3, tau, msg.x, msg.y, msg.z))
-        sent_boot += 1
         time.sleep(0.02)
     a = np.array(rows)
-    ref = np.array([_helix_ned(t)[0] for t in a[:, 1]])
+    ref = np.array([path(t)[0] for t in a[:, 1]])
     err = np.linalg.norm(a[:, 2:5] - ref, axis=1)
     res = {
         "rms_error_m": float(np.sqrt(np.mean(err**2))),
@@ -145,9 +151,6 @@ def own(url: str, out: Path, duration: float, climb: float) -> None:
 def truth(ulog: str, run: str) -> None:
     from pyulog import ULog
 
-    u = ULog(ulog, ["vehicle_local_position", "vehicle_local_position_groundtruth"])
-    d = {x.name: x.data for x in u.data_list}
-    est, gt = d["vehicle_local_position"], d["vehicle_local_position_groundtruth"]
     r = Path(run)
     if (r / "own.npz").exists():
         o = np.load(r / "own.npz")
@@ -158,7 +161,16 @@ def truth(ulog: str, run: str) -> None:
         keep = np.asarray(seg) == "track"
         t = lg["t"][keep]
         ref = lg["reference"][keep, :3] * np.array([1.0, -1.0, -1.0])  # world -> NED
-    ts, tg = est["timestamp"] / 1e6, gt["timestamp"] / 1e6
+    files = sorted(Path(ulog).rglob("*.ulg")) if Path(ulog).is_dir() else [Path(ulog)]
+    for f in files:
+        u = ULog(str(f), ["vehicle_local_position", "vehicle_local_position_groundtruth"])
+        d = {x.name: x.data for x in u.data_list}
+        est, gt = d["vehicle_local_position"], d["vehicle_local_position_groundtruth"]
+        ts, tg = est["timestamp"] / 1e6, gt["timestamp"] / 1e6
+        if tg[0] <= t[0] and t[-1] <= tg[-1]:
+            break
+    else:
+        raise SystemExit(f"no ULog in {ulog} covers {run}")
     e = np.stack([np.interp(t, ts, est[k]) for k in "xyz"], -1)
     g = np.stack([np.interp(t, tg, gt[k]) for k in "xyz"], -1)
     res = {}
@@ -181,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     o.add_argument("--out", type=Path, required=True)
     o.add_argument("--duration", type=float, default=20.0)
     o.add_argument("--climb", type=float, default=10.0, help="s to reach the first point")
+    o.add_argument("--trajectory", choices=("helix", "hover"), default="helix")
     t = sub.add_parser("truth")
     t.add_argument("ulog")
     t.add_argument("run")
@@ -188,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.cmd == "identify":
         identify(a.runs)
     elif a.cmd == "own":
-        own(a.connect, a.out, a.duration, a.climb)
+        own(a.connect, a.out, a.duration, a.climb, a.trajectory)
     else:
         truth(a.ulog, a.run)
     return 0
