@@ -174,9 +174,9 @@ class BehindAutopilot:
     "Real autopilots: the inner loop"). Not part of the paper."""
 
     apply: str = field(
-        "autopilot",
-        choices=("autopilot", "always", "never"),
-        doc="autopilot: attitude/rates outputs to an autopilot that is not sitl-mock",
+        "px4",
+        choices=("px4", "always", "never"),
+        doc="px4: attitude/rates outputs to a PX4 that is not sitl-mock (ArduPilot unmeasured)",
     )
     c: float = field(0.8, lo=0.0, hi=1e6, doc="1/s")
     k: float = field(0.474, lo=0.0, hi=1e6)

@@ -54,11 +54,11 @@ controllers:                   # Table 3
     position: {c: 2, k: 2, w: 0.5, feedforward: true, boundary_layer: 0.1}
     attitude: {c: 2, k: 6, w: 5.5625, feedforward: true}
     # Not the paper: the position loop when the autopilot's attitude loop is the inner loop
-    # (--output attitude|rates; apply: autopilot = not sitl-mock, always, never). Measured on
+    # (--output attitude|rates; apply: px4 = a PX4 that is not sitl-mock, always, never). On
     # PX4 1.15 SIH (about 0.2 s from attitude command to attitude): the gains above cycle at
     # 1.3 Hz through that lag; these leave 40 deg of phase margin; the position VGFESO linear
     # over 1 m and e' from its z2 (docs/tuning.md, "Real autopilots: the inner loop").
-    behind_autopilot: {apply: autopilot, c: 0.8, k: 0.474, w: 0.075, boundary_layer: 0.1, linear_zone: 1.0, velocity_from: observer}
+    behind_autopilot: {apply: px4, c: 0.8, k: 0.474, w: 0.075, boundary_layer: 0.1, linear_zone: 1.0, velocity_from: observer}
   adrc:
     omega0: 50
     position_kp: [10, 15, 15]  # k_x1, k_y1, k_z1

@@ -291,10 +291,12 @@ class Flight:
                 EXIT_USAGE,
             )
         apply = self.cfg.controllers.proposed.behind_autopilot.apply
+        # sitl-mock's ArduPilot flavour is not asked for MOCK_THR_FS: any MOCK_ name tells.
+        real_px4 = self.autopilot == PX4 and not any(n.startswith("MOCK_") for n in self.params)
         if (
             self.output != "actuator"
             and self.opts.controller == "Proposed"
-            and (apply == "always" or (apply == "autopilot" and not mock))
+            and (apply == "always" or (apply == "px4" and real_px4))
         ):
             # The autopilot's attitude loop is the inner loop: the position loop for its lag.
             self.ctrl = CascadeController(behind_autopilot(self.cfg, self.ctrl.spec))

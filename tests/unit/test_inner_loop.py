@@ -42,7 +42,7 @@ def test_only_the_position_loop_changes(cfg):
 
 
 def test_config_is_validated(cfg):
-    assert cfg.controllers.proposed.behind_autopilot.apply == "autopilot"
+    assert cfg.controllers.proposed.behind_autopilot.apply == "px4"
     with pytest.raises(ConfigError, match=r"behind_autopilot\.apply"):
         override(cfg, {"controllers.proposed.behind_autopilot.apply": "sometimes"})
     with pytest.raises(ConfigError, match=r"behind_autopilot\.linear_zone"):
