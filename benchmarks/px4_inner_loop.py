@@ -1,6 +1,6 @@
 """PX4 SIH: the inner loop the companion's position loop sees, and PX4's own helix beside it.
 
-Three subcommands (docs/tuning.md, "Real autopilots: the inner loop"):
+Four subcommands (docs/tuning.md, "Real autopilots: the inner loop"):
 
 ``identify RUN [RUN ...]``
     Fits ``attitude = e^(-L s) / (tau s + 1) * command`` (roll and pitch) to a run folder's
@@ -8,6 +8,11 @@ Three subcommands (docs/tuning.md, "Real autopilots: the inner loop"):
     back, so the fit holds everything between the companion and the state it sees (link,
     PX4's attitude and rate loops, SIH, EKF2). Least squares over a grid of L and tau, on a
     4 ms grid.
+``steps --connect udpin:0.0.0.0:14541 --out DIR``
+    Climbs to 2 m in OFFBOARD attitude mode (SET_ATTITUDE_TARGET at 100 Hz, thrust from
+    a height P-D about MPC_THR_HOVER), then commands roll and pitch square waves of
+    +-0.1 rad (0.8 s per level) and lands; fits the same model to the ATTITUDE messages
+    (asked at 250 Hz) against the commands, per axis. Writes ``steps.json``, ``steps.npz``.
 ``own --connect udpin:0.0.0.0:14541 --out DIR [--trajectory helix|hover]``
     Flies the same helix (Eq. 66, from its first point, after a climb there; or the hover
     at 1 m) with PX4's own position controller: SET_POSITION_TARGET_LOCAL_NED with
@@ -69,6 +74,87 @@ def identify(runs: list[str]) -> None:
                 f"{run} {axis}: delay {delay:.3f} s, tau {tau:.3f} s, fit rms {err:.4f} rad "
                 f"of {np.std(y):.4f} rad"
             )
+
+
+def _quat(roll: float, pitch: float, yaw: float) -> list[float]:
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ]
+
+
+def steps(url: str, out: Path) -> None:
+    from pymavlink import mavutil
+
+    out.mkdir(parents=True, exist_ok=True)
+    m = mavutil.mavlink_connection(url, source_system=255, source_component=190)
+    m.wait_heartbeat(timeout=30)
+    cmd = m.mav.command_long_send
+    cmd(m.target_system, m.target_component, 511, 0, 30, 4000, 0, 0, 0, 0, 0)  # ATTITUDE
+    cmd(m.target_system, m.target_component, 511, 0, 32, 20000, 0, 0, 0, 0, 0)
+    hover, amp, half = 0.5, 0.1, 0.8
+    start = time.monotonic()
+    z = vz = 0.0
+    yaw, sent, att, phase, t_phase = None, [], [], "idle", 0.0
+    while True:
+        now = time.monotonic() - start
+        while (
+            msg := m.recv_match(type=["ATTITUDE", "LOCAL_POSITION_NED"], blocking=False)
+        ) is not None:
+            if msg.get_type() == "ATTITUDE":
+                yaw = msg.yaw if yaw is None else yaw
+                att.append((msg.time_boot_ms / 1e3, now, msg.roll, msg.pitch))
+            else:
+                z, vz = msg.z, msg.vz
+        roll = pitch = 0.0
+        if phase == "idle" and now > 1.5:
+            cmd(m.target_system, m.target_component, 176, 0, 1, 6, 0, 0, 0, 0, 0)
+            cmd(m.target_system, m.target_component, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+            phase, t_phase = "climb", now
+        elif phase == "climb" and now - t_phase > 8.0:
+            phase, t_phase = "roll", now
+        elif phase in ("roll", "pitch"):
+            k = int((now - t_phase) / half)
+            level = (0.0, amp, -amp, amp, -amp, 0.0)[min(k, 5)]
+            roll, pitch = (level, 0.0) if phase == "roll" else (0.0, level)
+            if k >= 6:
+                if phase == "pitch":
+                    cmd(m.target_system, m.target_component, 21, 0, 0, 0, 0, 0, 0, 0, 0)
+                    break
+                phase, t_phase = "pitch", now
+        thrust = 0.0 if phase == "idle" else min(max(hover + 0.08 * (z + 2.0) + 0.1 * vz, 0.1), 0.9)
+        q = _quat(roll, pitch, yaw or 0.0)
+        m.mav.set_attitude_target_send(
+            0, m.target_system, m.target_component, 7, q, 0, 0, 0, thrust
+        )
+        sent.append((now, roll, pitch))
+        time.sleep(0.01)
+    a, c = np.array(att), np.array(sent)
+    dt = 0.004
+    res = {}
+    for axis, j in (("roll", 1), ("pitch", 2)):
+        keep = np.abs(c[:, j]) > 0  # the square wave's span
+        t0, t1 = c[keep, 0][0] - half, c[keep, 0][-1] + half
+        grid = np.arange(t0, t1, dt)
+        # Each ATTITUDE is placed at its arrival (the companion's view); the setpoint at its send.
+        cmd_u = c[np.searchsorted(c[:, 0], grid, side="right") - 1, j]
+        meas = np.interp(grid, a[:, 1], a[:, 1 + j])
+        err, delay, tau = _first_order_delay(cmd_u, meas, dt)
+        res[axis] = {
+            "delay_s": delay,
+            "tau_s": tau,
+            "fit_rms_rad": err,
+            "signal_rms_rad": float(np.std(meas)),
+        }
+    np.savez(out / "steps.npz", attitude=a, sent=c)
+    (out / "steps.json").write_text(json.dumps(res, indent=2))
+    print(json.dumps(res))
+    time.sleep(15)
 
 
 def _helix_ned(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -188,6 +274,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("identify").add_argument("runs", nargs="+")
+    st = sub.add_parser("steps")
+    st.add_argument("--connect", default="udpin:0.0.0.0:14541")
+    st.add_argument("--out", type=Path, required=True)
     o = sub.add_parser("own")
     o.add_argument("--connect", default="udpin:0.0.0.0:14541")
     o.add_argument("--out", type=Path, required=True)
@@ -200,6 +289,8 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.cmd == "identify":
         identify(a.runs)
+    elif a.cmd == "steps":
+        steps(a.connect, a.out)
     elif a.cmd == "own":
         own(a.connect, a.out, a.duration, a.climb, a.trajectory)
     else:
