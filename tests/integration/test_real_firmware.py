@@ -14,26 +14,27 @@ Required or skipped: with ``ADRC_AUTOPILOTS`` set (``.ci/run`` sets it whenever
 it, a launcher absent from ``<repo>/../shared/autopilots`` skips them with the reason. A
 launcher present but failing to boot fails either way.
 
-Measured here on 2026-12-21 (2 shared cores, other PX4 and ArduCopter instances running;
-rms of the 3-D position error over the trajectory part):
+Measured here on 2026-12-21 (2 shared cores, other vehicles running; rms of the 3-D
+position error over the trajectory part; PX4 with its default position loop,
+``controllers.proposed.behind_autopilot``):
 
-| flight (two runs) | rms vs estimate | rms vs truth | estimate - truth |
-|---|---|---|---|
-| PX4 SIH, helix 20 s | 0.39, 0.57 m | 1.87, 1.90 m | 1.75, 1.72 m (z 1.74, 1.71) |
-| PX4 SIH, hover 8 s | 0.44, 0.51 m | 2.76, 0.75 m | 2.56, 0.35 m (z 2.55, 0.27) |
-| ArduCopter, helix 20 s | 0.037, 0.037 m | 0.060, 0.060 m | 0.032, 0.031 m |
-| ArduCopter, hover 8 s | 0.022, 0.016 m | 0.040, 0.036 m | 0.024, 0.024 m |
+| flight | rms vs estimate | rms vs truth (horizontal) | estimate - truth | cycle |
+|---|---|---|---|---|
+| PX4 SIH, helix 20 s | 0.099 m | 1.66 m (0.20 m) | 1.66 m (height) | 0.031 rad |
+| PX4 SIH, hover 8 s | 0.119 m | 0.38 m (0.22 m) | 0.33 m | 0.033 rad |
+| ArduCopter, helix 20 s | 0.032 m | 0.057 m | 0.030 m | 0.014 rad |
+| ArduCopter, hover 8 s | 0.015 m | 0.039 m | 0.026 m | 0.013 rad |
 
-(per axis: docs/companion.md). PX4 flies with a limit cycle (attitude command 0.46-0.56 rad
-at 1.1-1.25 Hz) and EKF2's height leaves the truth by 0.3-2.7 m in flight, from run to run
-(baro and the range sensor in the same ULog follow the truth; EKF2 does not): the vehicle
-truly climbed to 4.9 m for the helix's top and 4.3 m for a 1 m hover in run 1.
+With the paper's position loop PX4 cycled at 0.46-0.59 rad, 1.1-1.25 Hz (0.28-0.57 m rms).
+EKF2's height leaves the truth by 0.3-2.7 m in flight, from run to run (baro and the range
+sensor in the same ULog follow the truth; EKF2 does not), so PX4's height against truth is
+not bounded.
 
-Bounds asserted: PX4 rms vs estimate < 1.0 m, horizontal rms vs truth < 1.0 m, horizontal
-estimate error < 0.5 m (EKF2's height is not bounded here);
-ArduCopter rms vs estimate < 0.15 m, vs truth < 0.3 m, estimate - truth < 0.2 m. Both: the
-vehicle truly rose >= 0.6 m above where it engaged, came back to within 0.3 m of its
-pre-flight true height, and reports disarmed after the companion's exit 0.
+Bounds asserted: PX4 rms vs estimate < 0.25 m, horizontal rms vs truth < 0.5 m, horizontal
+estimate error < 0.5 m, attitude-command cycle < 0.08 rad; ArduCopter rms vs estimate
+< 0.15 m, vs truth < 0.3 m, estimate - truth < 0.2 m, cycle < 0.05 rad. Both: the vehicle
+truly rose >= 0.6 m above where it engaged, came back to within 0.3 m of its pre-flight
+true height, and reports disarmed after the companion's exit 0.
 """
 
 from __future__ import annotations
@@ -53,12 +54,12 @@ pytestmark = [pytest.mark.autopilot, pytest.mark.network, pytest.mark.slow]
 #: Companion bounds (s): compile (first run, ~20 s) + connect + take-off + flight + landing.
 FLIGHT_TIMEOUT_S = 300.0
 RATE_HZ = "250"
-#: (trajectory, duration s) flown on each firmware, in order, on the same instance.
+#: (trajectory, duration s) flown on each firmware: a PX4 each, one ArduCopter in order.
 FLIGHTS = (("helix", 20.0), ("hover", 8.0))
 BOUNDS = {
-    # rms vs estimate, horizontal rms vs truth, estimate-truth (PX4: horizontal; AC: 3-D)
-    "px4": {"rms": 1.0, "truth_rms": 1.0, "estimate": 0.5},
-    "arducopter": {"rms": 0.15, "truth_rms": 0.3, "estimate": 0.2},
+    # rms vs estimate, rms vs truth and estimate-truth (PX4: horizontal; AC: 3-D), cycle rad
+    "px4": {"rms": 0.25, "truth_rms": 0.5, "estimate": 0.5, "cycle": 0.08},
+    "arducopter": {"rms": 0.15, "truth_rms": 0.3, "estimate": 0.2, "cycle": 0.05},
 }
 MIN_CLIMB_M = 0.6
 ULOG_WAIT_S = 20.0
@@ -152,6 +153,7 @@ def test_fly_real_firmware(booting, kind, trajectory, duration, tmp_path):
     b = BOUNDS[kind]
     assert truth["rows_covered"] >= 0.95 * truth["rows"] > 0, truth
     assert metrics["rms_error_m"] < b["rms"], summary
+    assert metrics["attitude_oscillation"]["amplitude_rad"] < b["cycle"], summary
     h = truth["height_m"]
     # From the truth before the flight (ArduCopter's NAV_TAKEOFF climbs before the first row).
     assert h["max"] - h["source_first"] >= MIN_CLIMB_M, f"never climbed (truth): {summary}"
