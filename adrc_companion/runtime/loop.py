@@ -455,7 +455,7 @@ def fly(cfg: Config, opts: FlyOptions, extra: dict | None = None):
         metrics["companion"] = {
             "exit_code": code,
             "message": flight.message,
-            "autopilot": flight.autopilot,
+            "autopilot": flight.autopilot.name,
             "lockstep": opts.lockstep,
             "trajectory": flight.trajectory.name,
             "takeoff_s": None if flight.plan is None else flight.plan.takeoff_s,

@@ -8,10 +8,10 @@
   (``saturated``), not a fault.
 * ``FaultLatch``: while a fault lasts the loop sends ``safe_command`` (level, hover
   thrust) instead of the controller's output; a fault that lasts ``hold_after_s``
-  asks the autopilot to hold position (PX4 AUTO.LOITER, ArduCopter LOITER) and the
+  asks the autopilot to hold position (PX4 AUTO.LOITER, ArduCopter BRAKE) and the
   companion stops commanding.
 * Someone else changing the mode or disarming is not a fault the companion handles: it
-  stops commanding at once (``runtime.loop``).
+  stops commanding at once (``runtime.phases``).
 
 Nothing here touches sockets: the loop acts on what these return.
 """
