@@ -1,4 +1,8 @@
-"""COMMAND_LONG / COMMAND_INT: every command gets a COMMAND_ACK (UNSUPPORTED when unknown)."""
+"""COMMAND_LONG / COMMAND_INT: every command gets a COMMAND_ACK (UNSUPPORTED when unknown).
+
+A command with an infinite parameter, or a NaN in a parameter it uses (``USED``), has no
+effect and is answered DENIED. (Real PX4 rounds a NaN ARM param1 with ``lroundf`` and takes
+it as a disarm: the mock refuses it instead, a documented deliberate difference.)"""
 
 from __future__ import annotations
 
@@ -19,6 +23,16 @@ FAILED = mavlink.MAV_RESULT_FAILED
 
 #: Reply = (MAV_RESULT, messages to send back on the link the command came from).
 Reply = tuple[int, list[Any]]
+
+#: The parameters (0-based) each command uses and that have no NaN meaning ("default").
+USED: dict[int, tuple[int, ...]] = {
+    mavlink.MAV_CMD_COMPONENT_ARM_DISARM: (0, 1),
+    mavlink.MAV_CMD_DO_SET_MODE: (0, 1, 2),
+    mavlink.MAV_CMD_DO_SET_HOME: (0,),
+    mavlink.MAV_CMD_REQUEST_MESSAGE: (0,),
+    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: (0, 1),
+    mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: (0,),
+}
 
 
 class Commands:
@@ -51,6 +65,8 @@ class Commands:
         if handler is None:
             return UNSUPPORTED, []
         if any(math.isinf(p) for p in params):
+            return DENIED, []
+        if not all(math.isfinite(params[i]) for i in USED.get(command, ())):
             return DENIED, []
         return handler(params, streams)
 
@@ -120,6 +136,10 @@ class Commands:
     def _set_message_interval(self, p: list[float], streams: StreamTable) -> Reply:
         if not math.isfinite(p[0]) or math.isnan(p[1]):
             return DENIED, []
+        if int(p[0]) == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            # PX4 1.15.4 answers FAILED; ArduCopter 4.5.7 ACCEPTED (the mock's HEARTBEAT
+            # nevertheless stays at 1 Hz of wall clock: a documented difference).
+            return (FAILED if self.flavour == "px4" else ACCEPTED), []
         return (ACCEPTED if streams.set_interval(int(p[0]), p[1]) else DENIED), []
 
     def _get_message_interval(self, p: list[float], streams: StreamTable) -> Reply:

@@ -6,7 +6,8 @@
 ``tcpin:HOST:PORT``   listen; every accepted client gets the traffic
 ``tcp:HOST:PORT``     connect out (retried until it succeeds)
 
-Every UDP link answers a peer at the address it last heard from. Links never
+Every UDP link answers the first peer that talks to it, and only that one, as PX4's do
+(before that it sends to its ``remote``, if any). Links never
 raise on I/O errors: a datagram that cannot be sent is dropped.
 """
 
@@ -85,7 +86,8 @@ class Link:
 
 
 class UdpLink(Link):
-    """A UDP socket bound locally; sends to the last peer heard, else to ``remote``."""
+    """A UDP socket bound locally; sends to the first peer heard (PX4: later peers are not
+    answered, though what they send is read), else to ``remote``."""
 
     def __init__(self, bind: tuple[str, int], remote: tuple[str, int] | None) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -111,7 +113,8 @@ class UdpLink(Link):
             data, addr = sock.recvfrom(MAX_DATAGRAM)
         except OSError:
             return b""
-        self.peer = addr[:2]
+        if self.peer is None:
+            self.peer = addr[:2]
         return data
 
     def send(self, data: bytes) -> None:

@@ -20,6 +20,7 @@ class Mode(enum.Enum):
     ALTCTL = "ALTCTL"
     POSCTL = "POSCTL"
     HOLD = "AUTO.LOITER"
+    LOITER = "LOITER"  # ArduCopter's LOITER (5): holds as HOLD does without sticks
     TAKEOFF = "AUTO.TAKEOFF"
     LAND = "AUTO.LAND"
     RTL = "AUTO.RTL"
@@ -47,13 +48,14 @@ ARDUPILOT_MODES: dict[Mode, int] = {
     Mode.ALTCTL: 2,
     Mode.OFFBOARD: 4,
     Mode.HOLD: 17,  # BRAKE: holds the position without sticks, as the mock's HOLD does
+    Mode.LOITER: 5,
     Mode.RTL: 6,
     Mode.LAND: 9,
     Mode.POSCTL: 16,
     Mode.TAKEOFF: 4,
 }
-#: Other ArduCopter numbers the mock takes: LOITER, with no sticks, holds as BRAKE does.
-ARDUPILOT_ALIASES = {5: Mode.HOLD}
+#: Other ArduCopter numbers the mock takes (none at present).
+ARDUPILOT_ALIASES: dict[int, Mode] = {}
 
 
 def px4_custom_mode(mode: Mode) -> int:

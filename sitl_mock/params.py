@@ -4,8 +4,12 @@ Integer parameters travel as PX4 sends them: ``MAV_PARAM_TYPE_INT32`` with
 the int32's four bytes copied into the float field ("bytewise", announced by
 ``MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE``), which is what MAVSDK and
 MAVProxy decode for a PX4 autopilot. The ArduPilot flavour sends the value
-cast to float ("C cast") as ArduPilot does. A value outside its range, or
-not finite, is refused: the stored value is kept and re-announced.
+cast to float ("C cast") as ArduPilot does, with ArduPilot's own types for the
+ones it knows (SYSID_THISMAV INT16, ATC_ANGLE_BOOST INT8, as ArduCopter 4.5.7
+announces them). A value outside its range, not finite, or sent with a
+param_type other than the parameter's, is refused: the stored value is kept and
+re-announced. (Real PX4 sends nothing back for a wrong type, and ArduCopter
+stores the float whatever the type: both deliberate differences.)
 """
 
 from __future__ import annotations
@@ -30,6 +34,8 @@ class ParamSpec:
     hi: float
     doc: str
     ardupilot: str | None = None
+    #: MAV_PARAM_TYPE in the ArduPilot flavour when not INT32 / REAL32 (AP_Int8, AP_Int16).
+    ardupilot_type: int | None = None
 
 
 def _specs(
@@ -38,7 +44,16 @@ def _specs(
     f, i = FLOAT, INT
     step = int(lockstep)
     return [
-        ParamSpec("MAV_SYS_ID", i, 1, 1, 250, "system id (applied at restart)", "SYSID_THISMAV"),
+        ParamSpec(
+            "MAV_SYS_ID",
+            i,
+            1,
+            1,
+            250,
+            "system id (applied at restart)",
+            "SYSID_THISMAV",
+            mavlink.MAV_PARAM_TYPE_INT16,
+        ),
         ParamSpec("MAV_COMP_ID", i, 1, 1, 250, "component id", None),
         ParamSpec("MAV_TYPE", i, 2, 0, 50, "MAV_TYPE (2 = quadrotor)", None),
         ParamSpec("SYS_AUTOSTART", i, 4001, 0, 9999999, "airframe (informational)", None),
@@ -100,7 +115,16 @@ ARDUPILOT_EXTRA = [
     ParamSpec("GUID_TIMEOUT", FLOAT, 3.0, 0.1, 5.0, "s before a stale guided setpoint is dropped"),
     ParamSpec("WPNAV_SPEED_UP", FLOAT, 250.0, 10.0, 1000.0, "cm/s climb rate at thrust 1"),
     ParamSpec("WPNAV_SPEED_DN", FLOAT, 150.0, 10.0, 500.0, "cm/s descent rate at thrust 0"),
-    ParamSpec("ATC_ANGLE_BOOST", INT, 1, 0, 1, "1: GUIDED thrust is divided by cos(tilt)"),
+    ParamSpec(
+        "ATC_ANGLE_BOOST",
+        INT,
+        1,
+        0,
+        1,
+        "1: GUIDED thrust is divided by cos(tilt)",
+        None,
+        mavlink.MAV_PARAM_TYPE_INT8,
+    ),
     # ArduCopter's pilot speeds (its defaults; 0 = PILOT_SPEED_UP): RC modes only, which the
     # mock has not. Present so a client that wrongly scales GUIDED climb rates by them sees
     # the real values.
@@ -170,7 +194,16 @@ class ParamTable:
 
     def mav_type(self, spec: ParamSpec) -> int:
         """MAV_PARAM_TYPE of a parameter on the wire."""
+        if self.flavour == "ardupilot" and spec.ardupilot_type is not None:
+            return spec.ardupilot_type
         return mavlink.MAV_PARAM_TYPE_INT32 if spec.kind == INT else mavlink.MAV_PARAM_TYPE_REAL32
+
+    def type_matches(self, spec: ParamSpec, mav_type: int) -> bool:
+        """True when a PARAM_SET's param_type fits ``spec``: PX4's exactly (INT32 / REAL32);
+        in the ArduPilot flavour, whose values are C-cast, any integer type for an int."""
+        if self.flavour == "ardupilot" and spec.kind == INT:
+            return mav_type in _BYTEWISE
+        return mav_type == self.mav_type(spec)
 
     def encode(self, spec: ParamSpec) -> float:
         """The float that goes into PARAM_VALUE.param_value."""

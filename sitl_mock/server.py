@@ -369,9 +369,11 @@ class Server:
         if found is None:
             return
         index, spec = found
-        value = self.params.decode(msg.param_value, msg.param_type)
-        if self.params.set(spec.name, value):
-            self.sim.autopilot.configure()
+        # A param_type other than the parameter's is refused (the stored value re-announced).
+        if self.params.type_matches(spec, msg.param_type):
+            value = self.params.decode(msg.param_value, msg.param_type)
+            if self.params.set(spec.name, value):
+                self.sim.autopilot.configure()
         self.send(self._param_value(index))
 
     def _on_ftp(self, peer: _Peer, msg: Any) -> None:

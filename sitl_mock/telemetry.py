@@ -20,9 +20,10 @@ from .simulation import Simulation
 from .vehicle import Vehicle
 
 EARTH_RADIUS_M = 6378137.0
-#: PX4 v1.14.0 release, encoded as AUTOPILOT_VERSION.flight_sw_version (major.minor.patch.type).
-PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | 255
-ARDUPILOT_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255
+#: PX4 v1.15.4 and ArduCopter 4.5.7 releases (the firmware test_conformance.py compares
+#: against), encoded as AUTOPILOT_VERSION.flight_sw_version (major.minor.patch.type).
+PX4_VERSION = (1 << 24) | (15 << 16) | (4 << 8) | 255
+ARDUPILOT_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 255
 #: ODOMETRY's covariances: unknown (NaN first element, MAVLink's convention).
 UNKNOWN_COVARIANCE = (math.nan,) + (0.0,) * 20
 _ODOMETRY = mavlink.MAVLink_odometry_message

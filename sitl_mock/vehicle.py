@@ -3,7 +3,9 @@
 Pure: every call takes the simulated time ``t`` (s) and what the vehicle
 knows of itself (``Nav``); nothing here touches sockets or clocks. Results
 are MAV_RESULT values, chosen as PX4's commander answers (a refused arm or
-mode change is TEMPORARILY_REJECTED).
+mode change is TEMPORARILY_REJECTED) or, in the ArduPilot flavour, as
+ArduCopter answers (a refused disarm is FAILED). The rules were checked against
+PX4 1.15.4 and ArduCopter 4.5.7 by tests/integration/test_conformance.py.
 """
 
 from __future__ import annotations
@@ -22,9 +24,8 @@ from .setpoints import ActuatorSetpoint, AttitudeSetpoint, Setpoint
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 DENIED = mavlink.MAV_RESULT_DENIED
+FAILED = mavlink.MAV_RESULT_FAILED
 
-#: Setpoints must have streamed this long (s, at > 2 Hz) before OFFBOARD is accepted.
-OFFBOARD_WARMUP_S = 1.0
 #: A gap longer than this (s) restarts the setpoint stream (PX4's 2 Hz minimum).
 STREAM_GAP_S = 0.5
 #: COMMAND_LONG param2 value that forces arming/disarming (PX4 and ArduPilot).
@@ -46,9 +47,14 @@ OFFBOARD_LOSS_ACTION = {
     7: None,
 }
 #: Modes that hold position when there is nothing else to do.
-HOLD_MODES = (Mode.HOLD, Mode.POSCTL, Mode.ALTCTL)
-#: Modes that need a pilot's sticks, which the mock has none of.
+HOLD_MODES = (Mode.HOLD, Mode.POSCTL, Mode.ALTCTL, Mode.LOITER)
+#: Modes that need a pilot's sticks, which the mock has none of (PX4 refuses them without
+#: RC; ArduCopter SITL, which always has an RC input, takes STABILIZE, its boot mode).
 RC_MODES = (Mode.MANUAL, Mode.STABILIZED, Mode.ACRO)
+ARDUPILOT_RC_MODES = (Mode.MANUAL, Mode.ACRO)
+#: Modes PX4 leaves at a disarm for the mode the user chose before them (its
+#: UserModeIntention): after a landing PX4 is back in, e.g., OFFBOARD.
+TRANSIENT_MODES = (Mode.LAND, Mode.RTL, Mode.TAKEOFF)
 
 
 @dataclass(frozen=True)
@@ -80,7 +86,9 @@ class Vehicle:
         self.flavour = flavour
         self.boot_s = boot_s  # simulated s before the pre-arm checks pass (EKF alignment)
         self.armed = False
-        self.mode = Mode.HOLD
+        # ArduCopter boots in STABILIZE, PX4 in AUTO.LOITER (Hold).
+        self.mode = Mode.STABILIZED if flavour == "ardupilot" else Mode.HOLD
+        self._after_disarm = self.mode  # the mode PX4 goes back to after a LAND / RTL
         self.has_flown = False
         self.home = np.zeros(3)
         self.events: list[str] = []
@@ -105,11 +113,13 @@ class Vehicle:
         return math.inf if self._last_sp_t is None else t - self._last_sp_t
 
     def offboard_ready(self, t: float) -> bool:
-        """True when setpoints have streamed long enough and recently enough for OFFBOARD."""
-        return (
-            self._setpoint_age(t) <= min(STREAM_GAP_S, self.params["COM_OF_LOSS_T"])
-            and t - self._stream_start >= OFFBOARD_WARMUP_S - 1e-9
-        )
+        """True when the offboard signal is present: a setpoint within COM_OF_LOSS_T (PX4's
+        offboard check; no warm-up: 0.3 s of a 20 Hz stream is enough for a real PX4)."""
+        return self._setpoint_age(t) <= self.params["COM_OF_LOSS_T"]
+
+    @property
+    def rc_modes(self) -> tuple[Mode, ...]:
+        return ARDUPILOT_RC_MODES if self.flavour == "ardupilot" else RC_MODES
 
     # ------------------------------------------------------------------ commands
 
@@ -138,36 +148,49 @@ class Vehicle:
             return "vehicle is not landed"
         if math.degrees(nav.tilt) > self.params["COM_ARM_MAX_TILT"]:
             return "tilt too large"
-        if self.mode in (Mode.LAND, Mode.RTL) or self.mode in RC_MODES:
+        if self.mode in (Mode.LAND, Mode.RTL) or self.mode in self.rc_modes:
             return f"mode {self.mode.value} not suitable"
         if self.mode is Mode.OFFBOARD and self.flavour == "px4" and not self.offboard_ready(t):
             return "no offboard setpoints"
+        if self.flavour == "px4" and self.mode in (Mode.POSCTL, Mode.ALTCTL):
+            # PX4 takes these modes disarmed but arms in them only with a manual control input.
+            return f"mode {self.mode.value} needs RC"
         return None
 
     def disarm(self, t: float, nav: Nav, force: bool = False) -> int:
-        """COMPONENT_ARM_DISARM(0): refused in the air unless forced."""
+        """COMPONENT_ARM_DISARM(0): refused in the air unless forced (PX4:
+        TEMPORARILY_REJECTED; ArduCopter, before land-complete: FAILED)."""
         if not self.armed:
             return ACCEPTED
         if not nav.landed and not force:
             self.events.append("Disarming denied: not landed")
-            return REJECTED
+            return FAILED if self.flavour == "ardupilot" else REJECTED
         self._disarm("Disarmed")
         return ACCEPTED
 
     def _disarm(self, why: str) -> None:
         self.armed = False
         self.events.append(why)
-        if self.mode in (Mode.LAND, Mode.RTL):
-            self.mode = Mode.HOLD
+        # ArduCopter stays in LAND / RTL; PX4 returns to the mode the user chose last.
+        if self.flavour == "px4" and self.mode in TRANSIENT_MODES:
+            self.mode = self._after_disarm
 
     def set_mode(self, mode: Mode, t: float, nav: Nav) -> int:
-        """DO_SET_MODE / SET_MODE: RC modes and OFFBOARD without setpoints are refused."""
-        if mode in RC_MODES:
+        """DO_SET_MODE / SET_MODE: RC modes are refused; OFFBOARD armed without a fresh
+        setpoint is refused (disarmed, PX4 takes it and checks the signal at arming)."""
+        if mode in self.rc_modes:
             self.events.append(f"Mode {mode.value} needs RC")
             return REJECTED
-        if mode is Mode.OFFBOARD and self.flavour == "px4" and not self.offboard_ready(t):
+        if (
+            mode is Mode.OFFBOARD
+            and self.flavour == "px4"
+            and self.armed
+            and not self.offboard_ready(t)
+        ):
             self.events.append("Offboard rejected: no setpoint stream")
             return REJECTED
+        if mode not in TRANSIENT_MODES:
+            self._after_disarm = mode
         if mode is Mode.TAKEOFF:
             return self.takeoff(t, nav, None)
         self._enter(mode, nav)
@@ -205,7 +228,7 @@ class Vehicle:
             return self._takeoff(nav)
         if self.mode is Mode.RTL:
             return self._rtl(nav)
-        if nav.landed and self.mode in (*HOLD_MODES, Mode.LAND):
+        if nav.landed and self.mode in (*HOLD_MODES, Mode.LAND, Mode.STABILIZED):
             return None
         if self.mode is Mode.LAND:
             return self._land_setpoint()

@@ -107,7 +107,7 @@ def test_trajectory_flight_equals_its_offline_replay(mock_factory, tmp_path, kin
 def test_tcp_and_udpout_links_fly_the_same_hover(mock_factory, tmp_path, link):
     code, seen, run = fly_lockstep(mock_factory, tmp_path, "hover", 3.0, link=link)
     assert code == 0, "\n".join(seen)
-    assert any(f"connected to px4 1.14.0 sysid 1 on {link}:" in line for line in seen), seen
+    assert any(f"connected to px4 1.15.4 sysid 1 on {link}:" in line for line in seen), seen
     log, metrics, mirror = mirrored(run, "hover", 3.0)
     np.testing.assert_array_equal(mirror.wrench, log["wrench"])  # bit for bit over TCP too
     assert metrics["rms_error_m"] < 0.05

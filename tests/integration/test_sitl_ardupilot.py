@@ -9,7 +9,7 @@ from gcs_client import Gcs
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 pytestmark = pytest.mark.network
-GUIDED, BRAKE = 4, 17
+GUIDED, STABILIZE = 4, 0
 
 
 def hold_attitude(gcs: Gcs, thrust: float, seconds: float) -> None:
@@ -24,7 +24,8 @@ def test_ardupilot_flavour(mock_factory):
     gcs = Gcs(mock.api_port)
     try:
         hb = gcs.heartbeat()
-        assert hb.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.custom_mode == BRAKE
+        assert hb.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        assert hb.custom_mode == STABILIZE  # ArduCopter's boot mode
         params = gcs.params()
         assert {"SYSID_THISMAV", "GUID_OPTIONS", "MOT_THST_HOVER"} <= set(params)
         assert params["SYSID_THISMAV"].param_value == 1.0  # C cast, not bytewise
