@@ -19,7 +19,8 @@ records one row ``{row: outcome}``. A fresh vehicle (mock or firmware) runs each
 ``REAL`` holds the outcomes the firmware gave (the ``autopilot`` tests re-measure them and
 fail when the firmware disagrees); ``DIFFERENCES`` the rows where the mock deliberately
 differs. ``python tests/integration/conformance.py`` runs every sequence against fresh mocks
-and prints docs/mavlink.md's behaviour table (``--check`` exits 1 on a mismatch).
+and prints docs/mavlink.md's behaviour table (``--check`` exits 1 on a mismatch;
+``--expected`` prints it from the record alone, the outcomes the tests require).
 """
 
 from __future__ import annotations
@@ -418,7 +419,9 @@ REAL: dict[str, dict[str, str]] = {
     "copter": {
         "boot mode": "STABILIZE",
         "AUTOPILOT_VERSION": "4.5.7",
-        "PARAM_REQUEST_READ types": "SYSID_THISMAV INT16, ATC_ANGLE_BOOST INT8, GUID_OPTIONS INT32, GUID_TIMEOUT REAL32",
+        "PARAM_REQUEST_READ types": (
+            "SYSID_THISMAV INT16, ATC_ANGLE_BOOST INT8, GUID_OPTIONS INT32, GUID_TIMEOUT REAL32"
+        ),
         "SET_MESSAGE_INTERVAL(HEARTBEAT)": "ACCEPTED",
         "arm in the boot mode": "arm ACCEPTED, disarm ACCEPTED",
         "LOITER without RC, disarmed": "ACCEPTED, then LOITER",
@@ -501,7 +504,7 @@ def table(mock: dict[str, dict[str, str]]) -> str:
 
     def cell(seq: str, row: str) -> tuple[str, str]:
         if row not in REAL.get(seq, {}) and row not in mock.get(seq, {}):
-            return "", ""
+            return "-", "-"
         real = REAL.get(seq, {}).get(row, "?")
         got = mock.get(seq, {}).get(row, "?")
         mark = "" if got == real else (" (deliberate)" if (seq, row) in DIFFERENCES else " **≠**")
@@ -510,7 +513,7 @@ def table(mock: dict[str, dict[str, str]]) -> str:
     rows = list(dict.fromkeys([*REAL["px4_ground"], *REAL["px4_flight"], *REAL["copter"]]))
     for row in rows:
         p, pm = cell("px4_ground", row)
-        if not p:
+        if p == "-":
             p, pm = cell("px4_flight", row)
         a, am = cell("copter", row)
         lines.append(f"| {row} | {p} | {pm} | {a} | {am} |")
@@ -525,7 +528,17 @@ def table(mock: dict[str, dict[str, str]]) -> str:
 SEQUENCES = ("px4_ground", "px4_flight", "copter", "bad_input_px4", "bad_input_ardupilot")
 
 
+def expected_outcomes() -> dict[str, dict[str, str]]:
+    """The outcomes the mock half of test_conformance.py requires of the mock."""
+    out = {seq: {row: expected_mock(seq, row) for row in REAL[seq]} for seq in REAL}
+    out["bad_input_px4"] = out["bad_input_ardupilot"] = dict(MOCK_ONLY)
+    return out
+
+
 def main(argv: list[str]) -> int:
+    if "--expected" in argv:  # no mock run: what the tests require of it
+        print(table(expected_outcomes()))
+        return 0
     mock = {seq: run_mock(seq) for seq in SEQUENCES}
     print(table(mock))
     bad = [
