@@ -24,9 +24,11 @@ FAILED = mavlink.MAV_RESULT_FAILED
 #: Reply = (MAV_RESULT, messages to send back on the link the command came from).
 Reply = tuple[int, list[Any]]
 
-#: The parameters (0-based) each command uses and that have no NaN meaning ("default").
+#: The parameters (0-based) each command uses and that have no NaN meaning ("default",
+#: "unset").
 USED: dict[int, tuple[int, ...]] = {
-    mavlink.MAV_CMD_COMPONENT_ARM_DISARM: (0, 1),
+    # ARM param2 NaN is "not forced": MAVSDK fills the params it does not use with NaN.
+    mavlink.MAV_CMD_COMPONENT_ARM_DISARM: (0,),
     mavlink.MAV_CMD_DO_SET_MODE: (0, 1, 2),
     mavlink.MAV_CMD_DO_SET_HOME: (0,),
     mavlink.MAV_CMD_REQUEST_MESSAGE: (0,),

@@ -381,9 +381,6 @@ def bad_input(c: Client, flavour: str) -> dict[str, str]:
         "PARAM_SET NaN": param_set_nonfinite(c, name, math.nan),
         "COMMAND_LONG ARM NaN": nan_arm(c),
         "COMMAND_INT ARM NaN": nan_arm(c, use_int=True),
-        "COMMAND_LONG ARM, param2 NaN": result_name(
-            c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, math.nan)
-        ),
         "COMMAND_LONG DO_SET_MODE NaN": result_name(
             c.command(mavlink.MAV_CMD_DO_SET_MODE, math.nan, math.nan, math.nan)
         ),
@@ -458,7 +455,6 @@ MOCK_ONLY: dict[str, str] = {
     "PARAM_SET NaN": "echo stored, value kept",
     "COMMAND_LONG ARM NaN": "DENIED, disarmed",
     "COMMAND_INT ARM NaN": "DENIED, disarmed",
-    "COMMAND_LONG ARM, param2 NaN": "DENIED",
     "COMMAND_LONG DO_SET_MODE NaN": "DENIED",
 }
 

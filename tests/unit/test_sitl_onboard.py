@@ -122,7 +122,10 @@ def test_mode_encodings():
     assert px4_custom_mode(Mode.OFFBOARD) == 6 << 16
     assert px4_custom_mode(Mode.LAND) == (4 << 16) | (6 << 24)
     for mode in Mode:
-        assert mode_from_custom("px4", custom_mode("px4", mode)) is mode
+        if mode is not Mode.LOITER:  # ArduCopter's only
+            assert mode_from_custom("px4", custom_mode("px4", mode)) is mode
+    assert mode_from_custom("ardupilot", 5) is Mode.LOITER
+    assert custom_mode("ardupilot", Mode.LOITER) == 5
     assert custom_mode("ardupilot", Mode.OFFBOARD) == 4  # GUIDED
     assert mode_from_custom("ardupilot", 9) is Mode.LAND
 
