@@ -251,20 +251,23 @@ class ArduCopter(Autopilot):
         return params
 
     def configure(self, decoder: TelemetryDecoder, behind_apply: str) -> None:
-        if not self.mock:
-            self._setup(decoder)
+        if not self.mock:  # sample times on ArduCopter's loop grid
+            self.params.update(
+                self.link.read_params([ap.LOOP_RATE_PARAM, *ap.FAILSAFE_PARAMS], 2.0)
+            )
+            decoder.clock.period_us = ap.loop_period_us(self.params)
         self._choose_output(behind_apply)
         if self.output != "actuator":
             self._choose_thrust_meaning()
             if ap.LOOP_RATE_PARAM in self.params:  # ArduCopter's own loops (not the mock's)
                 self._refuse_untracked_output()
+        if not self.mock:  # after any refusal: a refused flight leaves the vehicle as it was
+            self._failsafe()
 
-    def _setup(self, decoder: TelemetryDecoder) -> None:
-        """ArduCopter: sample times on its loop's grid, and the failsafe for the companion's
-        death (``link.ardupilot``): set with ``--gcs-failsafe``, else a warning."""
+    def _failsafe(self) -> None:
+        """The failsafe for the companion's death (``link.ardupilot``): set with
+        ``--gcs-failsafe``, else a warning."""
         link, o = self.link, self.opts
-        self.params.update(link.read_params([ap.LOOP_RATE_PARAM, *ap.FAILSAFE_PARAMS], 2.0))
-        decoder.clock.period_us = ap.loop_period_us(self.params)
         sysid = conn_mod.SOURCE_SYSTEM
         if o.gcs_failsafe is not None:
             for name, value in ap.failsafe_wanted(o.gcs_failsafe, o.gcs_failsafe_timeout_s,

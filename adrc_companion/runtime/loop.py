@@ -281,7 +281,9 @@ class Flight(PhaseMachine):
                 self.next_hb_request = now + 0.2
                 link.request_message(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
             if self.phase == "land" and now - self.land_started > o.land_timeout_s:
-                raise FlightError("landing did not finish in time; the autopilot has it", 1)
+                raise FlightError(
+                    "landing did not finish in time; the autopilot has it", EXIT_REFUSED
+                )
 
     def _on_sample(self, s: Sample) -> None:
         now = time.monotonic()

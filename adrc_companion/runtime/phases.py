@@ -333,14 +333,16 @@ class PhaseMachine:
     def _hold(self, why: str) -> None:
         self.say(f"persistent fault ({why}): asking the autopilot to hold position")
         self.exit_code = EXIT_FAULT
-        self.message = f"stopped: {why}; the autopilot holds position"
         self._request("hold")
         ok = self.link.wait(lambda: self.pending is None or self._hold_acked(), 2.0)
         self.phase = "stopped"
         if not ok:
             self.say("no answer to the hold request (link silent); stopped commanding")
+            self.message = f"stopped: {why}; the hold request went unanswered"
+        elif self._confirm_hold():
+            self.message = f"stopped: {why}; the autopilot holds position"
         else:
-            self._confirm_hold()
+            self.message = f"stopped: {why}; the hold was asked but not seen in HEARTBEAT"
 
     def _secure(self) -> str:
         """After an internal error: ask a flying vehicle to hold, disarm one on the ground;
@@ -351,15 +353,18 @@ class PhaseMachine:
                 return "the vehicle was not armed"
             if self.phase in ("fly", "land", "stopped"):
                 self._request("hold")
-                ok = self.link.wait(self._hold_acked, 2.0)
-                return "the autopilot holds position" if ok else "no answer to the hold request"
+                if not self.link.wait(self._hold_acked, 2.0):
+                    return "no answer to the hold request"
+                held = self._confirm_hold()  # an ACK may refuse: the HEARTBEAT tells
+                return "the autopilot holds position" if held else "the hold was not seen"
             self.link.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
             return "disarm requested"
         except Exception as exc:
             return f"could not command the autopilot ({exc}); its offboard-loss failsafe acts"
 
-    def _confirm_hold(self) -> None:
-        """Wait (2 s at most) for the HEARTBEAT to show the hold mode, and say which."""
+    def _confirm_hold(self) -> bool:
+        """Wait (2 s at most) for the HEARTBEAT to show the hold mode, say which; True if
+        it did."""
         link, asked = self.link, time.monotonic()
         link.request_message(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
 
@@ -371,6 +376,7 @@ class PhaseMachine:
         hb = link.heartbeat
         mode = "no HEARTBEAT" if hb is None else self.autopilot.mode_name(hb.custom_mode)
         self.say(f"hold {'confirmed' if seen else 'not seen'}: HEARTBEAT mode {mode}")
+        return seen
 
     def _hold_acked(self) -> bool:
         return mavlink.MAV_CMD_DO_SET_MODE in self.link.acks
