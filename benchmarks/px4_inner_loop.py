@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+from adrc_companion.frames import quat_from_euler
+
 os.environ.setdefault("MAVLINK20", "1")
 
 
@@ -74,18 +76,6 @@ def identify(runs: list[str]) -> None:
                 f"{run} {axis}: delay {delay:.3f} s, tau {tau:.3f} s, fit rms {err:.4f} rad "
                 f"of {np.std(y):.4f} rad"
             )
-
-
-def _quat(roll: float, pitch: float, yaw: float) -> list[float]:
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return [
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ]
 
 
 def steps(url: str, out: Path) -> None:
@@ -128,7 +118,7 @@ def steps(url: str, out: Path) -> None:
                     break
                 phase, t_phase = "pitch", now
         thrust = 0.0 if phase == "idle" else min(max(hover + 0.08 * (z + 2.0) + 0.1 * vz, 0.1), 0.9)
-        q = _quat(roll, pitch, yaw or 0.0)
+        q = quat_from_euler(roll, pitch, yaw or 0.0).tolist()
         m.mav.set_attitude_target_send(
             0, m.target_system, m.target_component, 7, q, 0, 0, 0, thrust
         )

@@ -355,6 +355,23 @@ def _early_failure(fw: Firmware, taken_markers: tuple[str, ...]) -> None:
 PX4_TAKEN = ("already running for instance", "bind failed", "Address already in use")
 
 
+class _Readiness:
+    """Ready: the pre-arm bit in SYS_STATUS health held for ``READY_STABLE_S`` (it flickers
+    as the estimator settles) and an estimate seen."""
+
+    def __init__(self) -> None:
+        self.prearm = self.estimate = False
+        self.since: float | None = None  # when the pre-arm bit came on (and stayed)
+
+    def feed(self, msg, is_estimate: bool) -> bool:
+        if msg.get_type() == "SYS_STATUS":
+            self.prearm = bool(msg.onboard_control_sensors_health & PREARM_BIT)
+            self.since = (self.since or time.monotonic()) if self.prearm else None
+        self.estimate = self.estimate or is_estimate
+        held = self.since is not None and time.monotonic() - self.since >= READY_STABLE_S
+        return self.estimate and held
+
+
 def wait_px4_ready(fw: Firmware, timeout: float = PX4_READY_TIMEOUT_S) -> float:
     """Wait until PX4 is ready to arm (module docstring), listening without sending on the
     companion's port; the seconds since start. FirmwareError on timeout or exit."""
@@ -363,8 +380,7 @@ def wait_px4_ready(fw: Firmware, timeout: float = PX4_READY_TIMEOUT_S) -> float:
     port = px4_ports(fw.instance)["api_remote"]
     deadline = fw.started + timeout
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=250)
-    prearm = have_position = False
-    since = None  # when the pre-arm bit came on (and stayed)
+    ready = _Readiness()
     try:
         while time.monotonic() < deadline:
             if not fw.alive():
@@ -372,19 +388,14 @@ def wait_px4_ready(fw: Firmware, timeout: float = PX4_READY_TIMEOUT_S) -> float:
             msg = conn.recv_match(type=["SYS_STATUS", "GLOBAL_POSITION_INT"], timeout=0.5)
             if msg is None:
                 continue
-            if msg.get_type() == "SYS_STATUS":
-                prearm = bool(msg.onboard_control_sensors_health & PREARM_BIT)
-                since = (since or time.monotonic()) if prearm else None
-            elif msg.lat != 0:
-                have_position = True
-            if have_position and since is not None and time.monotonic() - since >= READY_STABLE_S:
+            if ready.feed(msg, msg.get_type() == "GLOBAL_POSITION_INT" and msg.lat != 0):
                 fw.ready_after_s = time.monotonic() - fw.started
                 return fw.ready_after_s
     finally:
         conn.close()
     raise FirmwareError(
         f"PX4 instance {fw.instance} not ready to arm within {timeout:g} s (pre-arm bit "
-        f"{prearm}, global position {have_position}):\n{fw.console_tail()}"
+        f"{ready.prearm}, global position {ready.estimate}):\n{fw.console_tail()}"
     )
 
 
@@ -423,8 +434,7 @@ def wait_arducopter_ready(fw: Firmware, timeout: float = ARDUCOPTER_READY_TIMEOU
             time.sleep(0.5)
     if conn is None:
         raise FirmwareError(f"ArduCopter SERIAL1 (TCP {port}) never accepted:\n{fw.console_tail()}")
-    prearm = have_local = False
-    since = None
+    ready = _Readiness()
     asked = 0.0
     try:
         while time.monotonic() < deadline:
@@ -444,19 +454,14 @@ def wait_arducopter_ready(fw: Firmware, timeout: float = ARDUCOPTER_READY_TIMEOU
             msg = conn.recv_match(type=["SYS_STATUS", "LOCAL_POSITION_NED"], timeout=0.5)
             if msg is None:
                 continue
-            if msg.get_type() == "SYS_STATUS":
-                prearm = bool(msg.onboard_control_sensors_health & PREARM_BIT)
-                since = (since or time.monotonic()) if prearm else None
-            else:
-                have_local = True
-            if have_local and since is not None and time.monotonic() - since >= READY_STABLE_S:
+            if ready.feed(msg, msg.get_type() == "LOCAL_POSITION_NED"):
                 fw.ready_after_s = time.monotonic() - fw.started
                 return fw.ready_after_s
     finally:
         conn.close()
     raise FirmwareError(
         f"ArduCopter instance {fw.instance} not ready within {timeout:g} s (pre-arm bit "
-        f"{prearm}, LOCAL_POSITION_NED {have_local}):\n{fw.console_tail()}"
+        f"{ready.prearm}, LOCAL_POSITION_NED {ready.estimate}):\n{fw.console_tail()}"
     )
 
 
