@@ -464,6 +464,7 @@ def fly(cfg: Config, opts: FlyOptions, extra: dict | None = None):
             "engaged_at_s": float(log.t[0]),
             "safe_command_steps": int(np.sum(flight.rec.arrays()["safe"])),
             "repeated_samples": flight.repeated,
+            "rejected_samples": flight.decoder.rejected,
             "telemetry_gaps": flight.clock.gaps,
             "thrust_field": flight.thrust_field(),
             "behind_autopilot": flight.behind_autopilot,

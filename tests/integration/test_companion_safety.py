@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
+import select
 import signal
+import socket
 import threading
 import time
 
@@ -321,3 +324,85 @@ def test_an_internal_error_asks_to_hold_and_keeps_the_run_folder(mock_factory, t
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["companion"]["exit_code"] == 5
     assert (run / "mavlink.tlog").stat().st_size > 0 and (run / "log.npz").exists()
+
+
+class CorruptingRelay:
+    """Between the mock's API link and the companion, in a thread: every ``every``-th
+    ODOMETRY reaches the companion re-encoded (valid CRC) with x = NaN, y = +inf; all else
+    passes as it came. Bounded by ``close``."""
+
+    def __init__(self, mock, every: int = 5) -> None:
+        self.listen = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.listen.bind(("127.0.0.1", mock.api_port))  # where the mock pushes
+        self.to_mock = ("127.0.0.1", mock.api_local)
+        self.port = free_udp_port()  # where the companion listens
+        self.every, self.odometry, self.corrupted = every, 0, 0
+        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.back: tuple[str, int] | None = None
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.out = out
+        while not self.done.is_set():
+            ready, _, _ = select.select([self.listen, out], [], [], 0.1)
+            if out in ready:  # the companion's setpoints and commands: to the mock
+                data, _ = out.recvfrom(4096)
+                self.listen.sendto(data, self.to_mock)
+            if self.listen in ready:
+                data, _ = self.listen.recvfrom(4096)
+                for msg in self.parser.parse_buffer(data) or []:
+                    out.sendto(self._maybe_corrupt(msg), ("127.0.0.1", self.port))
+        out.close()
+
+    def _maybe_corrupt(self, msg) -> bytes:
+        if msg.get_type() != "ODOMETRY":
+            return bytes(msg.get_msgbuf())
+        self.odometry += 1
+        if self.odometry % self.every:
+            return bytes(msg.get_msgbuf())
+        self.corrupted += 1
+        fields = {name: getattr(msg, name) for name in msg.get_fieldnames()}
+        fields.update(x=math.nan, y=math.inf)
+        bad = mavlink.MAVLink_odometry_message(**fields)
+        self.mav.seq = msg.get_seq()
+        return bytes(bad.pack(self.mav))
+
+    def close(self) -> None:
+        self.done.set()
+        self.thread.join(5.0)
+        self.listen.close()
+
+
+def test_non_finite_telemetry_is_rejected_counted_and_never_stepped(mock_factory, tmp_path):
+    """A fifth of the ODOMETRY samples carry NaN/inf positions in valid frames: each is
+    rejected (``rejected_samples`` in metrics.json), never stepped, and no setpoint sent is
+    non-finite. Not asserted, measured: the hover is lost (2.6 m rms, torques saturated
+    from 0.5 s): with every fifth step 8 ms instead of 4 the torque-level cascade (actuator
+    output, 250 Hz) does not hold; the cause is not yet isolated (issue 19)."""
+    mock = mock_factory("--config", str(CONFIG))
+    relay = CorruptingRelay(mock)
+    run = tmp_path / "run"
+    proc = Companion(
+        "fly", "--connect", f"udpin:127.0.0.1:{relay.port}", "--config", str(CONFIG),
+        "--trajectory", "hover", "--takeoff", "1.5", "--duration", "3", "--rate", "250",
+        "--log", str(run),
+    )  # fmt: skip
+    seen: list[str] = []
+    try:
+        code = finish(proc, 60.0, seen)
+    finally:
+        stop(proc)
+        relay.close()
+    text = "\n".join(seen)
+    assert code == 0, text
+    metrics = json.loads((run / "metrics.json").read_text())
+    rejected = metrics["companion"]["rejected_samples"]
+    # The relay goes on corrupting after the companion has closed its link: <= its count.
+    assert 100 < rejected <= relay.corrupted, (rejected, relay.corrupted)
+    with np.load(run / "log.npz") as z:
+        assert np.all(np.isfinite(z["state"])) and np.all(np.isfinite(z["setpoint"]))
