@@ -49,14 +49,9 @@ class SampleClock:
         self._intervals: deque[float] = deque(maxlen=window)
         self._last_us: int | None = None
         self.gaps = 0
-
-    @property
-    def period_s(self) -> float:
-        """The median of the recent intervals (gaps left out), or the nominal period."""
-        if not self._intervals:
-            return self.nominal_period_s
-        ordered = sorted(self._intervals)
-        return ordered[len(ordered) // 2]
+        #: The median of the recent intervals (gaps left out), or the nominal period; kept
+        #: up to date by ``tick`` (the loop reads it for every sample's deadline).
+        self.period_s = nominal_period_s
 
     def tick(self, t_us: int) -> Tick | None:
         """The step for a sample stamped ``t_us`` (the nominal period for the first), or None
@@ -72,6 +67,7 @@ class SampleClock:
             self.gaps += 1
             return Tick(min(self.period_s, self.gap_s), step)
         self._intervals.append(step)
+        self.period_s = sorted(self._intervals)[len(self._intervals) // 2]
         return Tick(max(step, self.min_dt_s), 0.0)
 
 

@@ -45,7 +45,7 @@ from pathlib import Path
 
 import firmware
 import pytest
-from companion_helpers import Companion, finish, stop
+from companion_helpers import run_companion
 
 from adrc_companion.experiments.truth import TruthError, add_truth, read_ulog
 
@@ -83,16 +83,11 @@ def _firmware(booting, kind: str, trajectory: str) -> firmware.Firmware:
 
 
 def fly(fw: firmware.Firmware, folder: Path, trajectory: str, duration: float):
-    proc = Companion(
+    return run_companion(
         "fly", "--connect", fw.url, "--output", "attitude", "--trajectory", trajectory,
         "--duration", str(duration), "--rate", RATE_HZ, "--log", str(folder),
+        timeout=FLIGHT_TIMEOUT_S,
     )  # fmt: skip
-    seen: list[str] = []
-    try:
-        code = finish(proc, FLIGHT_TIMEOUT_S, seen)
-    finally:
-        stop(proc)
-    return code, seen
 
 
 def ulog_of(fw: firmware.Firmware, folder: Path) -> Path:

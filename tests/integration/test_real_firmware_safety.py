@@ -25,7 +25,7 @@ from pathlib import Path
 
 import firmware
 import pytest
-from companion_helpers import Companion, finish, stop, wait_line
+from companion_helpers import Companion, finish, run_companion, stop, wait_line
 
 pytestmark = [pytest.mark.autopilot, pytest.mark.network, pytest.mark.slow]
 
@@ -133,18 +133,13 @@ def test_started_with_px4_it_waits_until_ready_then_flies(tmp_path):
     refused six times and exited 1 with no reason."""
     firmware.require("px4")
     fw = firmware.start_px4(base=tmp_path, wait=False)
-    seen: list[str] = []
     try:
         time.sleep(1.0)
-        proc = Companion(
+        code, seen = run_companion(
             "fly", "--connect", fw.url, "--output", "attitude", "--trajectory", "hover",
             "--duration", "5", "--rate", "250", "--ready-timeout", "170",
-            "--log", str(tmp_path / "run"),
+            "--log", str(tmp_path / "run"), timeout=FLIGHT_TIMEOUT_S,
         )  # fmt: skip
-        try:
-            code = finish(proc, FLIGHT_TIMEOUT_S, seen)
-        finally:
-            stop(proc)
     finally:
         fw.stop()
     text = "\n".join(seen)
