@@ -8,7 +8,10 @@ name a launcher each; else ``$ADRC_AUTOPILOTS/px4-sih`` and ``.../arducopter-sit
 missing or broken launcher then fails the tests instead of skipping them.
 
 ``start_px4()`` / ``start_arducopter()`` pick a free instance number (from ``first``, 3 by
-default, since other users of this machine run instances 0-2), start the firmware in a
+default, since other users of this machine run instances 0-2) at run time: the firmware's
+ports are fixed offsets of its instance (``px4_ports``, ``arducopter_ports``), so choosing
+the instance whose every port is free to bind (and claiming it with a lock) is how a test
+gets free ports from a firmware that cannot be given arbitrary ones. It then starts the firmware in a
 working folder of its own, wait (bounded) until it is ready to arm and return a
 ``Firmware``: ``url`` for ``adrc-companion fly --connect``, ``workdir`` (PX4's ULogs in
 ``workdir/log/**.ulg``, ArduPilot's in ``workdir/logs/``), ``console`` (its stdout and
