@@ -11,8 +11,9 @@ missing or broken launcher then fails the tests instead of skipping them.
 default, since other users of this machine run instances 0-2) at run time: the firmware's
 ports are fixed offsets of its instance (``px4_ports``, ``arducopter_ports``), so choosing
 the instance whose every port is free to bind (and claiming it with a lock) is how a test
-gets free ports from a firmware that cannot be given arbitrary ones. It then starts the firmware in a
-working folder of its own, wait (bounded) until it is ready to arm and return a
+gets free ports from a firmware that cannot be given arbitrary ones. It then starts the
+firmware in a working folder of its own, waits (bounded) until it is ready to arm and
+returns a
 ``Firmware``: ``url`` for ``adrc-companion fly --connect``, ``workdir`` (PX4's ULogs in
 ``workdir/log/**.ulg``, ArduPilot's in ``workdir/logs/``), ``console`` (its stdout and
 stderr), ``stop()`` (SIGINT by PID, then SIGTERM, then SIGKILL, each after a bound).
